@@ -1,0 +1,8 @@
+foreach(app kcs-prep sph-run sph-post)
+  add_executable(${app} ${app}/main.cpp)
+  target_include_directories(${app} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/common)
+  target_compile_definitions(${app} PRIVATE SPH_VERSION="${PROJECT_VERSION}")
+endforeach()
+target_link_libraries(kcs-prep PRIVATE geom)
+target_link_libraries(sph-run PRIVATE sph)
+target_link_libraries(sph-post PRIVATE post)

@@ -1,0 +1,89 @@
+// sph-run: the delta-SPH solver. Reads CASE.toml and DIR/particles.h5 (from kcs-prep), writes
+// DIR/snap_*.h5, DIR/snapshots.xdmf and DIR/monitors.csv.
+#include <omp.h>
+
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <regex>
+
+#include "cli.hpp"
+#include "sph/case.hpp"
+#include "sph/run.hpp"
+#include "sph/solver.hpp"
+
+namespace fs = std::filesystem;
+
+int main(int argc, char **argv) {
+  const cli::Spec spec{
+      "sph-run",
+      "weakly-compressible delta-SPH solver (Xu, Sun et al. 2024, Section 2)",
+      {{"--resume SNAPSHOT", "continue from this snapshot ('latest': the last one in DIR)"},
+       {"--threads N", "OpenMP threads (default: case numerics.threads, else all cores)"}},
+      {{"--quiet", "no progress line"}}};
+  const cli::Args args = cli::parse(argc, argv, spec);
+  try {
+    const sph::Case c = sph::read_case(args.case_file);
+    int threads = c.threads;
+    if (args.options.count("--threads"))
+      threads = std::stoi(args.options.at("--threads"));
+    if (threads > 0)
+      omp_set_num_threads(threads);
+
+    sph::RunOptions opt;
+    opt.out_dir = args.out;
+    opt.input = fs::path(args.out) / "particles.h5";
+    if (args.options.count("--resume")) {
+      std::string r = args.options.at("--resume");
+      opt.resume = true;
+      if (r == "latest") {
+        const std::regex re("snap_([0-9]{6})\\.h5");
+        fs::path best;
+        if (fs::is_directory(args.out))
+          for (auto &e : fs::directory_iterator(args.out)) {
+            const std::string n = e.path().filename().string();
+            if (std::regex_match(n, re) && (best.empty() || n > best.filename().string()))
+              best = e.path();
+          }
+        if (best.empty()) {
+          std::fprintf(stderr, "sph-run: no snapshot to resume from in %s\n", args.out.c_str());
+          return 1;
+        }
+        opt.input = best;
+      } else {
+        opt.input = r;
+      }
+    }
+    if (!fs::exists(opt.input)) {
+      std::fprintf(stderr, "sph-run: %s not found (run kcs-prep %s --out %s first)\n",
+                   opt.input.c_str(), args.case_file.c_str(), args.out.c_str());
+      return 1;
+    }
+    std::printf("sph-run %s: case %s (%dD), input %s, %d threads\n", SPH_VERSION, c.name.c_str(),
+                c.dimension, opt.input.c_str(), omp_get_max_threads());
+    const bool quiet = args.flags.count("--quiet") > 0;
+    if (!quiet)
+      opt.on_progress = [](const sph::Progress &p) {
+        std::fprintf(stderr,
+                     "\r  t = %9.5f / %.4g s  step %8lld  dt %.3e s  %.3g particle-steps/s  "
+                     "ETA %s   ",
+                     p.t, p.t_end, static_cast<long long>(p.step), p.dt, p.particle_steps_per_s,
+                     cli::duration(p.eta_s).c_str());
+      };
+    const sph::RunResult r = sph::run_case(c, opt);
+    if (!quiet)
+      std::fprintf(stderr, "\n");
+    std::printf("done: t = %.6g s, %lld steps, %zu particles, wall %s, %.3g particle-steps/s\n",
+                r.t, static_cast<long long>(r.steps), r.particles, cli::duration(r.wall_s).c_str(),
+                r.particle_steps_per_s);
+    std::printf("output: %s/snapshots.xdmf (ParaView), %s/monitors.csv\n", args.out.c_str(),
+                args.out.c_str());
+    return 0;
+  } catch (const sph::BlowUpError &e) {
+    std::fprintf(stderr, "\nsph-run: %s\n", e.what());
+    return 3;
+  } catch (const std::exception &e) {
+    std::fprintf(stderr, "\nsph-run: %s\n", e.what());
+    return 1;
+  }
+}

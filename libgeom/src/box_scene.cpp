@@ -1,0 +1,150 @@
+#include "geom/box_scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace geom {
+
+using sph::Case;
+using sph::Kind;
+using sph::ParticleStore;
+using sph::Real;
+
+namespace {
+
+template <int D> bool inside(const sph::Vec3d &lo, const sph::Vec3d &hi, const double *x) {
+  for (int d = 0; d < D; ++d)
+    if (!(x[d] > lo[d] && x[d] < hi[d]))
+      return false;
+  return true;
+}
+
+/// Top of fluid block b above horizontal position x (with its surface perturbation).
+template <int D> double block_top(const sph::FluidBlockSpec &b, const double *x) {
+  double top = b.max[D - 1];
+  if (b.surface_amplitude > 0 && b.surface_wavelength > 0) {
+    const double k = 2 * std::numbers::pi / b.surface_wavelength;
+    top += b.surface_amplitude * std::cos(k * (x[0] - b.min[0]));
+  }
+  return top;
+}
+
+} // namespace
+
+template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *report) {
+  const double dx = c.dx, h = c.h_over_dx * dx, c0 = sph::sound_speed(c);
+  const double rho0 = c.density;
+  double g = 0;
+  for (int d = 0; d < D; ++d)
+    g += c.gravity[d] * c.gravity[d];
+  g = std::sqrt(g);
+  const int layers = static_cast<int>(std::ceil(2 * h / dx - 1e-9));
+  const double vol = std::pow(dx, D);
+
+  // Lattice: sites at origin + (k + 1/2) dx, aligned with the tank's inner faces.
+  sph::Vec3d lo{}, hi{};
+  if (c.tank) {
+    lo = c.tank->min;
+    hi = c.tank->max;
+  } else {
+    lo = c.fluid.front().min;
+    hi = c.fluid.front().max;
+    for (auto &b : c.fluid)
+      for (int d = 0; d < D; ++d) {
+        lo[d] = std::min(lo[d], b.min[d]);
+        hi[d] = std::max(hi[d], b.max[d] + b.surface_amplitude * (d == D - 1));
+      }
+  }
+  std::array<long, D> k0, k1; // site index range, walls included
+  for (int d = 0; d < D; ++d) {
+    const long n = std::lround(std::ceil((hi[d] - lo[d]) / dx - 1e-9));
+    k0[d] = c.tank ? -layers : 0;
+    k1[d] = c.tank ? n + layers : n + 1;
+  }
+  if (c.tank && c.tank->open_top)
+    k1[D - 1] -= layers;
+
+  // Hydrostatic pressure below the still level of the fluid block above a point.
+  auto hydrostatic = [&](const double *x) {
+    double level = -1e300;
+    for (auto &b : c.fluid) {
+      bool over = true;
+      for (int d = 0; d < D - 1; ++d)
+        over = over && x[d] >= b.min[d] && x[d] <= b.max[d];
+      if (over)
+        level = std::max(level, block_top<D>(b, x));
+    }
+    return level > x[D - 1] ? rho0 * g * (level - x[D - 1]) : 0.0;
+  };
+
+  ParticleStore<D> ps;
+  FillReport rep;
+  rep.ghost_layers = static_cast<std::size_t>(layers);
+  rep.c0 = c0;
+  rep.h = h;
+  std::array<long, D> k = k0;
+  while (true) {
+    double x[D];
+    for (int d = 0; d < D; ++d)
+      x[d] = lo[d] + (double(k[d]) + 0.5) * dx;
+    std::array<Real, D> xr;
+    for (int d = 0; d < D; ++d)
+      xr[d] = Real(x[d]);
+    const bool in_tank = !c.tank || inside<D>(c.tank->min, c.tank->max, x);
+    int obstacle = -1;
+    bool obstacle_shell = false;
+    for (std::size_t o = 0; o < c.obstacles.size() && obstacle < 0; ++o)
+      if (inside<D>(c.obstacles[o].min, c.obstacles[o].max, x)) {
+        obstacle = static_cast<int>(o);
+        // Only the layers within the kernel support of the obstacle's faces are needed.
+        double depth = 1e300;
+        for (int d = 0; d < D; ++d)
+          depth = std::min({depth, x[d] - c.obstacles[o].min[d], c.obstacles[o].max[d] - x[d]});
+        obstacle_shell = depth < layers * dx;
+      }
+    if (!in_tank) { // tank wall
+      const double p = hydrostatic(x);
+      const Real rho = Real(rho0 + p / (c0 * c0));
+      ps.add(xr, Kind::ghost, rho, Real(p), Real(rho * vol), 1);
+      ++rep.ghost;
+    } else if (obstacle >= 0) {
+      if (obstacle_shell) {
+        const double p = hydrostatic(x);
+        const Real rho = Real(rho0 + p / (c0 * c0));
+        ps.add(xr, Kind::ghost, rho, Real(p), Real(rho * vol), std::uint8_t(2 + obstacle));
+        ++rep.ghost;
+      }
+    } else {
+      bool fluid = false;
+      for (auto &b : c.fluid) {
+        bool in = true;
+        for (int d = 0; d < D - 1; ++d)
+          in = in && x[d] > b.min[d] && x[d] < b.max[d];
+        in = in && x[D - 1] > b.min[D - 1] && x[D - 1] < block_top<D>(b, x);
+        fluid = fluid || in;
+      }
+      if (fluid) {
+        const double p = hydrostatic(x);
+        const Real rho = Real(rho0 + p / (c0 * c0));
+        ps.add(xr, Kind::fluid, rho, Real(p), Real(rho * vol), 0);
+        ++rep.fluid;
+      }
+    }
+    int d = 0;
+    while (d < D && ++k[d] >= k1[d]) {
+      k[d] = k0[d];
+      ++d;
+    }
+    if (d == D)
+      break;
+  }
+  if (report)
+    *report = rep;
+  return ps;
+}
+
+template ParticleStore<2> fill_box_scene<2>(const Case &, FillReport *);
+template ParticleStore<3> fill_box_scene<3>(const Case &, FillReport *);
+
+} // namespace geom

@@ -1,0 +1,60 @@
+// Cell-linked list with particles sorted by cell (counting sort, x fastest).
+//
+// The cell size is the kernel support 2h. After sorting, the cells adjacent in x are one
+// contiguous index range, so a particle's neighbours lie in 3 ranges in 2D and 9 in 3D.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "sph/particles.hpp"
+
+namespace sph {
+
+struct IndexRange {
+  std::uint32_t begin, end;
+};
+
+template <int D> class CellGrid {
+public:
+  static constexpr int rows = D == 2 ? 3 : 9; // neighbour rows per cell
+
+  /// Box [lo, hi] covered by cells of size `cell`; particles outside fall in the edge cells.
+  void setup(const std::array<double, D> &lo, const std::array<double, D> &hi, double cell);
+
+  /// Sorts the store by cell (all state fields move together) and rebuilds the cell ranges.
+  void sort(ParticleStore<D> &ps);
+
+  std::size_t cell_count() const { return cell_start_.size() - 1; }
+  const std::array<int, D> &dims() const { return n_; }
+  double cell_size() const { return cell_; }
+
+  /// Particles in cell c: [cell_start[c], cell_start[c+1]).
+  IndexRange cell(std::size_t c) const { return {cell_start_[c], cell_start_[c + 1]}; }
+
+  /// The neighbour rows of cell c (x-adjacent cells merged into one range each).
+  int neighbour_rows(std::size_t c, IndexRange *out) const;
+
+  /// Cell of a point (clamped to the grid).
+  std::size_t cell_of(const std::array<Real, D> &x) const;
+
+  /// Neighbour rows around an arbitrary point.
+  int neighbour_rows_of_point(const std::array<Real, D> &x, IndexRange *out) const {
+    return neighbour_rows(cell_of(x), out);
+  }
+
+  bool inside(const std::array<Real, D> &x) const;
+
+private:
+  std::array<double, D> lo_{}, hi_{};
+  double cell_ = 1, inv_cell_ = 1;
+  std::array<int, D> n_{};
+  std::vector<std::uint32_t> cell_start_; // size cells+1
+  std::vector<std::uint32_t> cell_index_; // per particle, work
+  std::vector<std::uint32_t> order_;      // permutation, work
+  std::vector<std::uint32_t> count_;      // work
+  std::vector<std::byte> tmp_;            // permutation buffer
+};
+
+} // namespace sph

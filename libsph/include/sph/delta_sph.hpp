@@ -1,0 +1,72 @@
+// The right-hand side of the weakly-compressible delta-SPH model (paper Section 2), as a short
+// list of passes over the particles, each a gather over the neighbour rows of the cell grid:
+//
+//   equation_of_state        p_i = c0^2 (rho_i - rho0)                                   Eq. 1/3
+//   ghost_pressure           fixed ghost particles: Shepard pressure with the hydrostatic
+//                            correction, density from the EOS (Adami et al. 2012)       Sec. 2.2
+//   density_gradient         renormalised gradient <grad rho>^L, renormalisation matrix's
+//                            smallest eigenvalue lambda and the surface normal
+//   free_surface             Marrone et al. (2010) detection, needed by Eq. 6
+//   continuity_momentum      continuity + density diffusion (Eq. 4), pressure with the
+//                            negative-pressure treatment (Eq. 6), artificial viscosity (Eq. 5)
+//
+// Every pass writes only particle i's fields, so the result does not depend on the number of
+// threads or on their schedule.
+#pragma once
+
+#include <array>
+
+#include "sph/cell_grid.hpp"
+#include "sph/kernel.hpp"
+#include "sph/particles.hpp"
+
+namespace sph {
+
+/// Physical and numerical constants of a scene, fixed at set-up.
+struct Physics {
+  double rho0 = 1000;                       // reference density [kg/m^3]
+  double c0 = 0;                            // artificial sound speed [m/s], Eq. 2
+  double h = 0;                             // smoothing length [m]
+  double dx = 0;                            // lattice spacing [m]
+  double delta = 0.1;                       // density diffusion coefficient, Eq. 4
+  double alpha = 0.02;                      // artificial viscosity coefficient, Eq. 5
+  double nu = 0;                            // laminar kinematic viscosity [m^2/s] (0: off)
+  std::array<double, 3> g{};                // gravity, first D components used
+  bool negative_pressure_treatment = false; // Eq. 6 (needs free_surface)
+  bool no_slip = false; // some solid is no-slip: ghost velocities are extrapolated
+};
+
+/// Largest speed and acceleration magnitude of the fluid, for the time-step limits.
+struct RateBounds {
+  double max_speed = 0, max_acc = 0;
+};
+
+template <int D> void equation_of_state(ParticleStore<D> &ps, const Physics &phy);
+
+template <int D>
+void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                    const Physics &phy);
+
+template <int D>
+void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                      bool with_surface);
+
+template <int D>
+void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel);
+
+template <int D>
+RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
+                               const WendlandC2<D> &kernel, const Physics &phy);
+
+/// Sets fluid_weight and visc_weight from kind and the solids' slip condition (after sorting).
+template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool> &body_no_slip);
+
+/// Smallest eigenvalue of a symmetric DxD matrix given as (xx, xy, yy) or (xx,xy,xz,yy,yz,zz).
+double smallest_eigenvalue_sym2(double a, double b, double c);
+double smallest_eigenvalue_sym3(const std::array<double, 6> &m);
+
+/// Free-surface thresholds of Marrone et al. (2010) on lambda.
+inline constexpr Real lambda_surface = Real(0.2);
+inline constexpr Real lambda_interior = Real(0.75);
+
+} // namespace sph

@@ -1,0 +1,41 @@
+// On-the-fly probes: wall pressure sensors, wave gauges (paper Eq. 7) and the surge front.
+// They read a sorted store (call Solver::refresh first) and never change it.
+#pragma once
+
+#include <array>
+
+#include "sph/cell_grid.hpp"
+#include "sph/delta_sph.hpp"
+#include "sph/kernel.hpp"
+#include "sph/particles.hpp"
+
+namespace sph {
+
+/// Threshold of the fluid indicator sum_j W(x - x_j) V_j that marks the free surface. At a flat
+/// surface of a lattice the indicator passes 0.5 half a spacing above the top particle layer,
+/// which is where the fluid's volume ends. (The paper's Eq. 7 uses 0.4.)
+inline constexpr Real gauge_threshold = Real(0.5);
+
+/// Pressure at point x: Shepard interpolation from the fluid with the hydrostatic correction,
+/// the same formula as for ghost particles (Adami et al. 2012). 0 where no fluid is near.
+template <int D>
+double probe_pressure(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                      const WendlandC2<D> &kernel, const Physics &phy,
+                      const std::array<Real, D> &x);
+
+/// Fluid indicator sum_j W(x - x_j) m_j / rho_j over fluid-like particles.
+template <int D>
+double fluid_indicator(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                       const WendlandC2<D> &kernel, const std::array<Real, D> &x);
+
+/// Free-surface elevation at horizontal position (x[, y]) (Eq. 7): the highest point of a
+/// vertical column of points spaced dx/8 where the fluid indicator reaches gauge_threshold,
+/// refined by linear interpolation. Returns NaN where the column holds no fluid.
+template <int D>
+double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                  const std::array<Real, D - 1> &horizontal, double z_min, double z_max, double dx);
+
+/// Largest x of the fluid particles (dam-break surge front).
+template <int D> double front_position(const ParticleStore<D> &ps);
+
+} // namespace sph

@@ -1,0 +1,46 @@
+// The run driver behind sph-run: reads the initial particles (or a snapshot to resume from),
+// advances the solver to t_end, and writes snapshots, the XDMF series and the monitor log.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+
+#include "sph/case.hpp"
+
+namespace sph {
+
+struct Progress {
+  double t = 0, t_end = 0, dt = 0;
+  std::int64_t step = 0;
+  std::size_t particles = 0;
+  double wall_s = 0;
+  double particle_steps_per_s = 0;
+  double eta_s = 0;
+};
+
+struct RunOptions {
+  std::filesystem::path out_dir; // where snapshots and logs go
+  std::filesystem::path input;   // particles.h5 from kcs-prep, or a snapshot (resume)
+  bool resume = false;           // continue the series from `input`
+  std::function<void(const Progress &)> on_progress; // called about every progress_interval_s
+  double progress_interval_s = 1.0;
+  std::int64_t max_steps = -1; // stop after this many steps (benchmarks); -1: run to t_end
+};
+
+struct RunResult {
+  std::int64_t steps = 0; // steps taken in this run
+  double t = 0;           // simulated time reached
+  double wall_s = 0;
+  std::size_t particles = 0;
+  double particle_steps_per_s = 0;
+  std::size_t store_bytes = 0; // memory held by the particle store and grid at the end
+};
+
+/// Runs the case (dispatching on its dimension).
+RunResult run_case(const Case &c, const RunOptions &opt);
+
+/// Name of the k-th snapshot file.
+std::string snapshot_name(std::int64_t k);
+
+} // namespace sph

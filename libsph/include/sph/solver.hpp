@@ -1,0 +1,85 @@
+// The solver: set-up from the case (what a scene needs is decided here, once), the right-hand
+// side as an ordered list of passes, and the time integrators (RK4 and a 2-stage symplectic).
+#pragma once
+
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "sph/case.hpp"
+#include "sph/cell_grid.hpp"
+#include "sph/delta_sph.hpp"
+#include "sph/kernel.hpp"
+#include "sph/particles.hpp"
+
+namespace sph {
+
+/// A run that became unphysical (non-finite value, particle faster than c0).
+class BlowUpError : public std::runtime_error {
+public:
+  using std::runtime_error::runtime_error;
+};
+
+/// What the scene switches on, decided from the case and the particles at set-up.
+struct SceneFeatures {
+  bool ghosts = false;       // solids present: ghost_pressure pass
+  bool no_slip = false;      // a no-slip solid: ghost velocity extrapolation
+  bool free_surface = false; // detection for Eq. 6 (needs ghosts and the treatment on)
+  bool density_diffusion = false;
+  bool laminar_viscosity = false;
+};
+
+template <int D> class Solver {
+public:
+  /// Takes the particles (from kcs-prep or a snapshot) at time t after `step` steps.
+  Solver(const Case &c, ParticleStore<D> particles, double t = 0.0, std::int64_t step = 0);
+
+  /// Advances one step of at most dt_max; returns the step taken.
+  double advance(double dt_max);
+
+  double time() const { return t_; }
+  std::int64_t step() const { return step_; }
+  double last_dt() const { return dt_; }
+  const RateBounds &bounds() const { return bounds_; }
+  const Physics &physics() const { return phy_; }
+  const SceneFeatures &features() const { return feat_; }
+  const WendlandC2<D> &kernel() const { return kernel_; }
+  const CellGrid<D> &grid() const { return grid_; }
+  ParticleStore<D> &particles() { return ps_; }
+  const ParticleStore<D> &particles() const { return ps_; }
+  std::size_t fluid_count() const;
+  /// Neighbour pairs within the support seen by the last continuity_momentum pass (counted on
+  /// demand, for the benchmark).
+  std::uint64_t count_pairs() const;
+  /// Evaluations of the right-hand side per step for the chosen integrator.
+  int evaluations_per_step() const { return integrator_ == Integrator::rk4 ? 4 : 2; }
+
+  /// Time-step limits from the current rates: acoustic CFL, force and viscous.
+  double stable_dt() const;
+
+  /// Brings the cell grid and the work fields up to date with the current positions (done at the
+  /// start of every step; call before probing the state from outside).
+  void refresh();
+
+private:
+  void evaluate(bool first_stage);
+  void check_finite() const;
+  void step_rk4(double dt);
+  void step_symplectic(double dt);
+
+  Case case_;
+  Physics phy_;
+  SceneFeatures feat_;
+  Integrator integrator_;
+  double cfl_;
+  WendlandC2<D> kernel_;
+  CellGrid<D> grid_;
+  ParticleStore<D> ps_;
+  std::vector<bool> body_no_slip_;
+  RateBounds bounds_;
+  double t_ = 0, dt_ = 0;
+  std::int64_t step_ = 0;
+};
+
+} // namespace sph

@@ -1,0 +1,612 @@
+// The case-file reader. The schema is a set of tables (one per TOML table kind) of field
+// descriptors: a key, whether it is required, and a reader that converts, range-checks and stores
+// the value through a member pointer. Unknown keys, missing keys and type errors are found
+// generically from these tables; rules that span several keys are per-table check hooks.
+// Adding a key is one line in the schema below.
+#include "sph/case.hpp"
+
+#include <toml++/toml.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <climits>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <string_view>
+#include <utility>
+
+namespace sph {
+namespace {
+
+constexpr double inf = std::numeric_limits<double>::infinity();
+
+// ---------------------------------------------------------------------------------------------
+// Messages
+
+/// Shortest round-trip representation ("-0.01", "1e-05", "3").
+std::string fmt(double v) {
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+std::string location(const std::string &file, const toml::source_region &where) {
+  const auto line = where.begin.line ? where.begin.line : 1u;
+  const auto column = where.begin.column ? where.begin.column : 1u;
+  return file + ":" + std::to_string(line) + ":" + std::to_string(column);
+}
+
+std::string join(const std::string &path, std::string_view key) {
+  return path.empty() ? std::string(key) : path + "." + std::string(key);
+}
+
+std::string indexed(const std::string &path, std::size_t i) {
+  return path + "[" + std::to_string(i) + "]";
+}
+
+std::string type_name(const toml::node &n) {
+  switch (n.type()) {
+  case toml::node_type::none: return "nothing";
+  case toml::node_type::table: return "a table";
+  case toml::node_type::array: return "an array";
+  case toml::node_type::string: return "a string";
+  case toml::node_type::integer: return "an integer";
+  case toml::node_type::floating_point: return "a floating-point number";
+  case toml::node_type::boolean: return "a boolean";
+  case toml::node_type::date: return "a date";
+  case toml::node_type::time: return "a time";
+  case toml::node_type::date_time: return "a date-time";
+  }
+  return "an unknown value";
+}
+
+/// Optimal-string-alignment distance (Levenshtein plus adjacent transpositions).
+std::size_t edit_distance(std::string_view a, std::string_view b) {
+  std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));
+  for (std::size_t i = 0; i <= a.size(); ++i)
+    d[i][0] = i;
+  for (std::size_t j = 0; j <= b.size(); ++j)
+    d[0][j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1])
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  }
+  return d[a.size()][b.size()];
+}
+
+/// Where we are: the file name for messages and what the values read so far imply.
+struct Ctx {
+  std::string file;
+  int dimension = 3; // set once [scene] has been read, which is first
+
+  [[noreturn]] void fail(const toml::source_region &where, const std::string &key,
+                         const std::string &problem) const {
+    throw CaseError(location(file, where) + ": " + key + ": " + problem);
+  }
+};
+
+// ---------------------------------------------------------------------------------------------
+// Value conversion
+
+struct Range {
+  double lo = -inf, hi = inf;
+  bool lo_open = false, hi_open = false;
+};
+constexpr Range any_value{};
+constexpr Range positive{0.0, inf, true, false};
+constexpr Range non_negative{0.0, inf, false, false};
+constexpr Range closed(double lo, double hi) {
+  return {lo, hi, false, false};
+}
+
+bool contains(const Range &r, double v) {
+  const bool lo_ok = r.lo_open ? v > r.lo : v >= r.lo;
+  const bool hi_ok = r.hi_open ? v < r.hi : v <= r.hi;
+  return lo_ok && hi_ok;
+}
+
+std::string describe(const Range &r) {
+  const bool has_lo = r.lo > -inf, has_hi = r.hi < inf;
+  if (has_lo && has_hi)
+    return std::string("must be in ") + (r.lo_open ? "(" : "[") + fmt(r.lo) + ", " + fmt(r.hi) +
+           (r.hi_open ? ")" : "]");
+  if (has_lo)
+    return std::string("must be ") + (r.lo_open ? "> " : ">= ") + fmt(r.lo);
+  return std::string("must be ") + (r.hi_open ? "< " : "<= ") + fmt(r.hi);
+}
+
+double get_number(const Ctx &ctx, const toml::node &n, const std::string &key,
+                  const Range &range = any_value) {
+  double v = 0.0;
+  if (const auto *i = n.as_integer())
+    v = static_cast<double>(i->get());
+  else if (const auto *f = n.as_floating_point())
+    v = f->get();
+  else
+    ctx.fail(n.source(), key, "expected a number, got " + type_name(n));
+  if (!std::isfinite(v))
+    ctx.fail(n.source(), key, "must be a finite number, got " + fmt(v));
+  if (!contains(range, v))
+    ctx.fail(n.source(), key, describe(range) + ", got " + fmt(v));
+  return v;
+}
+
+int get_integer(const Ctx &ctx, const toml::node &n, const std::string &key, int lo, int hi) {
+  const auto *i = n.as_integer();
+  if (!i)
+    ctx.fail(n.source(), key, "expected an integer, got " + type_name(n));
+  const std::int64_t v = i->get();
+  if (v < lo || v > hi) {
+    const std::string allowed =
+        hi == lo + 1    ? "must be " + std::to_string(lo) + " or " + std::to_string(hi)
+        : hi == INT_MAX ? "must be >= " + std::to_string(lo)
+                        : "must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+    ctx.fail(n.source(), key, allowed + ", got " + std::to_string(v));
+  }
+  return static_cast<int>(v);
+}
+
+std::string get_string(const Ctx &ctx, const toml::node &n, const std::string &key) {
+  const auto *s = n.as_string();
+  if (!s)
+    ctx.fail(n.source(), key, "expected a string, got " + type_name(n));
+  return s->get();
+}
+
+bool get_bool(const Ctx &ctx, const toml::node &n, const std::string &key) {
+  const auto *b = n.as_boolean();
+  if (!b)
+    ctx.fail(n.source(), key, "expected a boolean (true or false), got " + type_name(n));
+  return b->get();
+}
+
+/// A point: `dimension` numbers, or the `dimension - 1` horizontal ones (x in 2D, x and y in 3D).
+enum class Components { all, horizontal };
+
+Vec3d get_vec(const Ctx &ctx, const toml::node &n, const std::string &key, Components which) {
+  const std::size_t want =
+      static_cast<std::size_t>(which == Components::all ? ctx.dimension : ctx.dimension - 1);
+  const std::string expected =
+      "expected an array of " + std::to_string(want) + (want == 1 ? " number" : " numbers");
+  const auto *a = n.as_array();
+  if (!a)
+    ctx.fail(n.source(), key, expected + ", got " + type_name(n));
+  if (a->size() != want)
+    ctx.fail(n.source(), key,
+             expected + " (" + std::to_string(ctx.dimension) + "D case), got " +
+                 std::to_string(a->size()) + (a->size() == 1 ? " element" : " elements"));
+  Vec3d v{};
+  for (std::size_t i = 0; i < want; ++i)
+    v[i] = get_number(ctx, *a->get(i), indexed(key, i));
+  return v;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Schema
+
+template <class T>
+using Reader = std::function<void(Ctx &, const toml::node &, const std::string &key, T &)>;
+/// Runs after all fields of a table were read: rules spanning several keys.
+template <class T>
+using Check = std::function<void(Ctx &, const toml::table &, const std::string &path, T &)>;
+
+enum class Need { optional, required };
+
+template <class T> struct Field {
+  std::string_view key;
+  Need need;
+  Reader<T> read;
+};
+
+template <class T> struct Schema {
+  std::vector<Field<T>> fields;
+  Check<T> check = {};
+};
+
+template <class T>
+void read_table(Ctx &ctx, const toml::table &tbl, const std::string &path, const Schema<T> &schema,
+                T &obj) {
+  // Unknown keys; the first in the file is reported (toml++ iterates in key order).
+  const toml::key *unknown = nullptr;
+  for (auto &&kv : tbl) {
+    const toml::key &k = kv.first;
+    const bool known = std::any_of(schema.fields.begin(), schema.fields.end(),
+                                   [&](const Field<T> &f) { return f.key == k.str(); });
+    const auto before = [](const toml::source_position &a, const toml::source_position &b) {
+      return a.line != b.line ? a.line < b.line : a.column < b.column;
+    };
+    if (!known && (!unknown || before(k.source().begin, unknown->source().begin)))
+      unknown = &k;
+  }
+  if (unknown) {
+    std::string problem = path.empty() ? "unknown section" : "unknown key";
+    std::string_view best;
+    std::size_t best_distance = 3; // hints only within edit distance 2
+    for (const auto &f : schema.fields) {
+      const std::size_t d = edit_distance(unknown->str(), f.key);
+      if (d < best_distance) {
+        best_distance = d;
+        best = f.key;
+      }
+    }
+    if (!best.empty())
+      problem += " (did you mean '" + std::string(best) + "'?)";
+    ctx.fail(unknown->source(), join(path, unknown->str()), problem);
+  }
+
+  for (const auto &f : schema.fields) {
+    const std::string key = join(path, f.key);
+    if (const toml::node *n = tbl.get(f.key))
+      f.read(ctx, *n, key, obj);
+    else if (f.need == Need::required)
+      ctx.fail(tbl.source(), key,
+               path.empty() ? "missing required section" : "missing required key");
+  }
+  if (schema.check)
+    schema.check(ctx, tbl, path, obj);
+}
+
+// Field readers, each storing through a member pointer.
+
+template <class T> Reader<T> number(double T::*m, Range range = any_value) {
+  return [m, range](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    obj.*m = get_number(ctx, n, key, range);
+  };
+}
+
+template <class T> Reader<T> optional_number(std::optional<double> T::*m, Range range) {
+  return [m, range](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    obj.*m = get_number(ctx, n, key, range);
+  };
+}
+
+template <class T> Reader<T> integer(int T::*m, int lo, int hi) {
+  return [m, lo, hi](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    obj.*m = get_integer(ctx, n, key, lo, hi);
+  };
+}
+
+template <class T> Reader<T> boolean(bool T::*m) {
+  return [m](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    obj.*m = get_bool(ctx, n, key);
+  };
+}
+
+template <class T> Reader<T> name(std::string T::*m) {
+  return [m](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    obj.*m = get_string(ctx, n, key);
+    if ((obj.*m).empty())
+      ctx.fail(n.source(), key, "must not be empty");
+  };
+}
+
+template <class T> Reader<T> point(Vec3d T::*m, Components which = Components::all) {
+  return [m, which](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    obj.*m = get_vec(ctx, n, key, which);
+  };
+}
+
+template <class T, class E>
+Reader<T> choice(E T::*m, std::vector<std::pair<std::string_view, E>> options) {
+  return [m, options](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    const std::string s = get_string(ctx, n, key);
+    std::string list;
+    for (std::size_t i = 0; i < options.size(); ++i) {
+      if (options[i].first == s) {
+        obj.*m = options[i].second;
+        return;
+      }
+      list += (i == 0                    ? ""
+               : i + 1 == options.size() ? " or "
+                                         : ", ") +
+              std::string("'") + std::string(options[i].first) + "'";
+    }
+    ctx.fail(n.source(), key, "must be " + list + ", got '" + s + "'");
+  };
+}
+
+/// A sub-table whose fields are stored in the same object (the sections of the case).
+template <class T> Reader<T> section(const Schema<T> &schema) {
+  return [&schema](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    const auto *t = n.as_table();
+    if (!t)
+      ctx.fail(n.source(), key, "expected a table ([" + key + "]), got " + type_name(n));
+    read_table(ctx, *t, key, schema, obj);
+  };
+}
+
+/// An optional sub-table stored as its own struct.
+template <class T, class S> Reader<T> table(std::optional<S> T::*m, const Schema<S> &schema) {
+  return [m, &schema](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    const auto *t = n.as_table();
+    if (!t)
+      ctx.fail(n.source(), key, "expected a table ([" + key + "]), got " + type_name(n));
+    S s{};
+    read_table(ctx, *t, key, schema, s);
+    obj.*m = std::move(s);
+  };
+}
+
+/// An array of tables ([[key]]), each stored as its own struct.
+template <class T, class S> Reader<T> table_array(std::vector<S> T::*m, const Schema<S> &schema) {
+  return [m, &schema](Ctx &ctx, const toml::node &n, const std::string &key, T &obj) {
+    const auto *a = n.as_array();
+    if (!a)
+      ctx.fail(n.source(), key,
+               "expected an array of tables ([[" + key + "]]), got " + type_name(n));
+    for (std::size_t i = 0; i < a->size(); ++i) {
+      const toml::node &e = *a->get(i);
+      const auto *t = e.as_table();
+      if (!t)
+        ctx.fail(e.source(), indexed(key, i), "expected a table, got " + type_name(e));
+      S s{};
+      read_table(ctx, *t, indexed(key, i), schema, s);
+      (obj.*m).push_back(std::move(s));
+    }
+  };
+}
+
+// Check hooks.
+
+int vertical(int dimension) {
+  return dimension == 2 ? 1 : 2;
+}
+
+std::string axis(int dimension, std::size_t i) {
+  static constexpr const char *names2[] = {"x", "z"};
+  static constexpr const char *names3[] = {"x", "y", "z"};
+  return dimension == 2 ? names2[i] : names3[i];
+}
+
+const toml::node &child(const toml::table &t, std::string_view key) {
+  return *t.get(key);
+}
+
+const toml::table &element(const toml::table &t, std::string_view key, std::size_t i) {
+  return *t.get(key)->as_array()->get(i)->as_table();
+}
+
+template <class T>
+void check_box(Ctx &ctx, const toml::table &tbl, const std::string &path, T &box) {
+  for (std::size_t i = 0; i < static_cast<std::size_t>(ctx.dimension); ++i) {
+    if (!(box.min[i] < box.max[i])) {
+      const std::string a = axis(ctx.dimension, i);
+      ctx.fail(child(tbl, "max").source(), join(path, "max"),
+               "must be > min in every component, got max." + a + " = " + fmt(box.max[i]) +
+                   " <= min." + a + " = " + fmt(box.min[i]));
+    }
+  }
+}
+
+void check_scene(Ctx &ctx, const toml::table &, const std::string &, Case &c) {
+  ctx.dimension = c.dimension;
+  if (c.dimension == 2)
+    c.gravity = {0.0, -9.81, 0.0}; // the default, with the vertical as component 1
+}
+
+void check_fluid_block(Ctx &ctx, const toml::table &tbl, const std::string &path,
+                       FluidBlockSpec &b) {
+  check_box(ctx, tbl, path, b);
+  if (b.surface_amplitude > 0.0) {
+    const auto &where = child(tbl, "surface_amplitude").source();
+    const std::string key = join(path, "surface_amplitude");
+    if (b.surface_wavelength == 0.0)
+      ctx.fail(where, key, "needs surface_wavelength > 0");
+    const int v = vertical(ctx.dimension);
+    const double height = b.max[v] - b.min[v];
+    if (!(b.surface_amplitude < height))
+      ctx.fail(where, key,
+               "must be < the block height " + fmt(height) + ", got " + fmt(b.surface_amplitude));
+  }
+}
+
+void check_geometry(Ctx &ctx, const toml::table &tbl, const std::string &path, Case &c) {
+  if (!c.tank) {
+    if (c.fluid.empty())
+      ctx.fail(tbl.source(), join(path, "fluid"),
+               "missing required key (a case without [geometry.tank] needs at least one "
+               "[[geometry.fluid]] block)");
+    return;
+  }
+  const TankSpec &tank = *c.tank;
+  const auto inside = [&](std::string_view list, std::size_t k, const Vec3d &min,
+                          const Vec3d &max) {
+    const toml::table &t = element(tbl, list, k);
+    const std::string p = indexed(join(path, list), k);
+    for (std::size_t i = 0; i < static_cast<std::size_t>(ctx.dimension); ++i) {
+      const std::string a = axis(ctx.dimension, i);
+      if (min[i] < tank.min[i])
+        ctx.fail(child(t, "min").source(), join(p, "min"),
+                 "outside the tank: min." + a + " = " + fmt(min[i]) + " < tank min." + a + " = " +
+                     fmt(tank.min[i]));
+      if (max[i] > tank.max[i])
+        ctx.fail(child(t, "max").source(), join(p, "max"),
+                 "outside the tank: max." + a + " = " + fmt(max[i]) + " > tank max." + a + " = " +
+                     fmt(tank.max[i]));
+    }
+  };
+  const int v = vertical(ctx.dimension);
+  for (std::size_t k = 0; k < c.fluid.size(); ++k) {
+    const FluidBlockSpec &b = c.fluid[k];
+    inside("fluid", k, b.min, b.max);
+    const double top = b.max[v] + b.surface_amplitude;
+    if (top > tank.max[v])
+      ctx.fail(child(element(tbl, "fluid", k), "surface_amplitude").source(),
+               join(indexed(join(path, "fluid"), k), "surface_amplitude"),
+               "the block's crest max.z + surface_amplitude = " + fmt(top) +
+                   " is above the tank top max.z = " + fmt(tank.max[v]));
+  }
+  for (std::size_t k = 0; k < c.obstacles.size(); ++k)
+    inside("obstacle", k, c.obstacles[k].min, c.obstacles[k].max);
+}
+
+void check_output(Ctx &ctx, const toml::table &tbl, const std::string &path, Case &c) {
+  // Probe and gauge names label the monitor columns: unique across both kinds.
+  std::map<std::string, std::string> used; // name -> key of its first use
+  const auto unique = [&](std::string_view list, std::size_t k, const std::string &name) {
+    const std::string key = join(indexed(join(path, list), k), "name");
+    const auto [it, inserted] = used.emplace(name, key);
+    if (!inserted)
+      ctx.fail(child(element(tbl, list, k), "name").source(), key,
+               "duplicate name '" + name + "' (already used by " + it->second + ")");
+  };
+  for (std::size_t k = 0; k < c.pressure_probes.size(); ++k)
+    unique("pressure_probe", k, c.pressure_probes[k].name);
+  for (std::size_t k = 0; k < c.wave_gauges.size(); ++k)
+    unique("wave_gauge", k, c.wave_gauges[k].name);
+}
+
+const std::vector<std::pair<std::string_view, Slip>> slips = {{"no-slip", Slip::no_slip},
+                                                              {"free-slip", Slip::free_slip}};
+
+const Schema<Case> &case_schema() {
+  using R = Need;
+  static const Schema<Case> scene{{
+                                      {"name", R::required, name(&Case::name)},
+                                      {"dimension", R::required, integer(&Case::dimension, 2, 3)},
+                                  },
+                                  check_scene};
+  static const Schema<Case> fluid{{
+      {"density", R::optional, number(&Case::density, positive)},
+      {"gravity", R::optional, point(&Case::gravity)},
+      {"expected_velocity", R::optional, number(&Case::expected_velocity, non_negative)},
+      {"expected_depth", R::optional, number(&Case::expected_depth, non_negative)},
+      {"sound_speed_factor", R::optional, number(&Case::sound_speed_factor, positive)},
+      {"sound_speed", R::optional, optional_number(&Case::sound_speed, positive)},
+      {"kinematic_viscosity", R::optional, number(&Case::kinematic_viscosity, non_negative)},
+  }};
+  static const Schema<TankSpec> tank{{
+                                         {"min", R::required, point(&TankSpec::min)},
+                                         {"max", R::required, point(&TankSpec::max)},
+                                         {"open_top", R::optional, boolean(&TankSpec::open_top)},
+                                         {"slip", R::optional, choice(&TankSpec::slip, slips)},
+                                     },
+                                     check_box<TankSpec>};
+  static const Schema<FluidBlockSpec> fluid_block{
+      {
+          {"min", R::required, point(&FluidBlockSpec::min)},
+          {"max", R::required, point(&FluidBlockSpec::max)},
+          {"surface_amplitude", R::optional,
+           number(&FluidBlockSpec::surface_amplitude, non_negative)},
+          {"surface_wavelength", R::optional,
+           number(&FluidBlockSpec::surface_wavelength, non_negative)},
+      },
+      check_fluid_block};
+  static const Schema<ObstacleSpec> obstacle{
+      {
+          {"name", R::optional, name(&ObstacleSpec::name)},
+          {"min", R::required, point(&ObstacleSpec::min)},
+          {"max", R::required, point(&ObstacleSpec::max)},
+          {"slip", R::optional, choice(&ObstacleSpec::slip, slips)},
+      },
+      check_box<ObstacleSpec>};
+  static const Schema<Case> geometry{
+      {
+          {"dx", R::required, number(&Case::dx, positive)},
+          {"tank", R::optional, table(&Case::tank, tank)},
+          {"fluid", R::optional, table_array(&Case::fluid, fluid_block)},
+          {"obstacle", R::optional, table_array(&Case::obstacles, obstacle)},
+      },
+      check_geometry};
+  static const Schema<Case> numerics{{
+      {"h_over_dx", R::optional, number(&Case::h_over_dx, closed(1.0, 3.0))},
+      {"integrator", R::optional,
+       choice(&Case::integrator,
+              {{"rk4", Integrator::rk4}, {"symplectic", Integrator::symplectic}})},
+      {"cfl", R::optional, number(&Case::cfl, closed(0.0, 3.0))},
+      {"delta", R::optional, number(&Case::delta, non_negative)},
+      {"alpha", R::optional, number(&Case::alpha, non_negative)},
+      {"negative_pressure_treatment", R::optional, boolean(&Case::negative_pressure_treatment)},
+      {"t_end", R::required, number(&Case::t_end, positive)},
+      {"threads", R::optional, integer(&Case::threads, 0, INT_MAX)},
+  }};
+  static const Schema<PressureProbeSpec> pressure_probe{{
+      {"name", R::required, name(&PressureProbeSpec::name)},
+      {"position", R::required, point(&PressureProbeSpec::position)},
+  }};
+  static const Schema<WaveGaugeSpec> wave_gauge{{
+      {"name", R::required, name(&WaveGaugeSpec::name)},
+      {"position", R::required, point(&WaveGaugeSpec::position, Components::horizontal)},
+  }};
+  static const Schema<Case> output{
+      {
+          {"snapshot_interval", R::optional, number(&Case::snapshot_interval, non_negative)},
+          {"monitor_interval", R::optional, number(&Case::monitor_interval, non_negative)},
+          {"front_position", R::optional, boolean(&Case::front_position)},
+          {"pressure_probe", R::optional, table_array(&Case::pressure_probes, pressure_probe)},
+          {"wave_gauge", R::optional, table_array(&Case::wave_gauges, wave_gauge)},
+      },
+      check_output};
+  // [post] belongs to sph-post; its keys are added here as it needs them.
+  static const Schema<Case> post{{}};
+  // [scene] first: the dimension decides the length of every point.
+  static const Schema<Case> root{{
+      {"scene", R::required, section(scene)},
+      {"fluid", R::optional, section(fluid)},
+      {"geometry", R::required, section(geometry)},
+      {"numerics", R::required, section(numerics)},
+      {"output", R::optional, section(output)},
+      {"post", R::optional, section(post)},
+  }};
+  return root;
+}
+
+} // namespace
+
+Case parse_case(const std::string &text, const std::filesystem::path &name) {
+  Ctx ctx{name.string()};
+  toml::table root;
+  try {
+    root = toml::parse(std::string_view(text), std::string_view(ctx.file));
+  } catch (const toml::parse_error &e) {
+    throw CaseError(location(ctx.file, e.source()) + ": " + std::string(e.description()));
+  }
+  Case c;
+  c.file = name;
+  c.source_text = text;
+  read_table(ctx, root, "", case_schema(), c);
+  return c;
+}
+
+Case read_case(const std::filesystem::path &file) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(file, ec))
+    throw CaseError(file.string() + ": cannot read case file: is a directory");
+  std::ifstream in(file, std::ios::binary);
+  if (!in)
+    throw CaseError(file.string() + ": cannot open case file: " + std::strerror(errno));
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad())
+    throw CaseError(file.string() + ": cannot read case file");
+  Case c = parse_case(text.str(), file);
+  c.file = file;
+  return c;
+}
+
+double sound_speed(const Case &c) {
+  if (c.sound_speed)
+    return *c.sound_speed;
+  // Eq. 2: c0 = factor * max(U_max, sqrt(P_max / rho0)) with P_max = rho0 |g| H.
+  const double g = std::hypot(c.gravity[0], c.gravity[1], c.gravity[2]);
+  const double c0 =
+      c.sound_speed_factor * std::max(c.expected_velocity, std::sqrt(g * c.expected_depth));
+  if (!(c0 > 0.0))
+    throw CaseError((c.file.empty() ? std::string("case") : c.file.string()) +
+                    ": fluid.sound_speed: cannot be derived from Eq. 2 because "
+                    "fluid.expected_velocity and |gravity| * fluid.expected_depth are both 0; "
+                    "set one of them, or fluid.sound_speed");
+  return c0;
+}
+
+} // namespace sph

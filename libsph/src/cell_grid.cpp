@@ -1,0 +1,99 @@
+#include "sph/cell_grid.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace sph {
+
+template <int D>
+void CellGrid<D>::setup(const std::array<double, D> &lo, const std::array<double, D> &hi,
+                        double cell) {
+  lo_ = lo;
+  hi_ = hi;
+  cell_ = cell;
+  inv_cell_ = 1.0 / cell;
+  std::size_t total = 1;
+  for (int d = 0; d < D; ++d) {
+    n_[d] = std::max(1, static_cast<int>(std::ceil((hi[d] - lo[d]) * inv_cell_)));
+    total *= static_cast<std::size_t>(n_[d]);
+  }
+  if (total > (std::size_t{1} << 31))
+    throw std::runtime_error("cell grid too large: " + std::to_string(total) + " cells");
+  cell_start_.assign(total + 1, 0);
+  count_.assign(total, 0);
+}
+
+template <int D> std::size_t CellGrid<D>::cell_of(const std::array<Real, D> &x) const {
+  std::size_t c = 0, stride = 1;
+  for (int d = 0; d < D; ++d) {
+    int k = static_cast<int>(std::floor((double(x[d]) - lo_[d]) * inv_cell_));
+    k = std::clamp(k, 0, n_[d] - 1);
+    c += static_cast<std::size_t>(k) * stride;
+    stride *= static_cast<std::size_t>(n_[d]);
+  }
+  return c;
+}
+
+template <int D> bool CellGrid<D>::inside(const std::array<Real, D> &x) const {
+  for (int d = 0; d < D; ++d)
+    if (!(x[d] >= lo_[d] && x[d] <= hi_[d]))
+      return false;
+  return true;
+}
+
+template <int D> void CellGrid<D>::sort(ParticleStore<D> &ps) {
+  const std::size_t n = ps.size();
+  cell_index_.resize(n);
+  order_.resize(n);
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    std::array<Real, D> x;
+    for (int d = 0; d < D; ++d)
+      x[d] = ps.pos[d][i];
+    cell_index_[i] = static_cast<std::uint32_t>(cell_of(x));
+  }
+  // Counting sort, stable: the order depends only on positions, never on threads.
+  std::fill(count_.begin(), count_.end(), 0u);
+  for (std::size_t i = 0; i < n; ++i)
+    ++count_[cell_index_[i]];
+  std::uint32_t acc = 0;
+  for (std::size_t c = 0; c < count_.size(); ++c) {
+    cell_start_[c] = acc;
+    acc += count_[c];
+    count_[c] = cell_start_[c];
+  }
+  cell_start_[count_.size()] = acc;
+  for (std::size_t i = 0; i < n; ++i)
+    order_[count_[cell_index_[i]]++] = static_cast<std::uint32_t>(i);
+  ps.permute(order_, tmp_);
+}
+
+template <int D> int CellGrid<D>::neighbour_rows(std::size_t c, IndexRange *out) const {
+  std::array<int, D> k;
+  std::size_t r = c;
+  for (int d = 0; d < D; ++d) {
+    k[d] = static_cast<int>(r % static_cast<std::size_t>(n_[d]));
+    r /= static_cast<std::size_t>(n_[d]);
+  }
+  const int x0 = std::max(k[0] - 1, 0), x1 = std::min(k[0] + 1, n_[0] - 1);
+  int m = 0;
+  if constexpr (D == 2) {
+    for (int y = std::max(k[1] - 1, 0); y <= std::min(k[1] + 1, n_[1] - 1); ++y) {
+      const std::size_t row = static_cast<std::size_t>(y) * n_[0];
+      out[m++] = {cell_start_[row + x0], cell_start_[row + x1 + 1]};
+    }
+  } else {
+    for (int z = std::max(k[2] - 1, 0); z <= std::min(k[2] + 1, n_[2] - 1); ++z)
+      for (int y = std::max(k[1] - 1, 0); y <= std::min(k[1] + 1, n_[1] - 1); ++y) {
+        const std::size_t row = (static_cast<std::size_t>(z) * n_[1] + y) * n_[0];
+        out[m++] = {cell_start_[row + x0], cell_start_[row + x1 + 1]};
+      }
+  }
+  return m;
+}
+
+template class CellGrid<2>;
+template class CellGrid<3>;
+
+} // namespace sph

@@ -1,0 +1,423 @@
+#include "sph/delta_sph.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+
+namespace sph {
+
+namespace {
+
+/// Runs body(cell_range, rows, n_rows) for every non-empty cell, in parallel over cells.
+template <int D, class Body> void for_each_cell(const CellGrid<D> &grid, Body &&body) {
+  const std::ptrdiff_t nc = static_cast<std::ptrdiff_t>(grid.cell_count());
+#pragma omp parallel for schedule(dynamic, 8)
+  for (std::ptrdiff_t c = 0; c < nc; ++c) {
+    const IndexRange cr = grid.cell(static_cast<std::size_t>(c));
+    if (cr.begin == cr.end)
+      continue;
+    IndexRange rows[CellGrid<D>::rows];
+    const int nr = grid.neighbour_rows(static_cast<std::size_t>(c), rows);
+    body(cr, rows, nr);
+  }
+}
+
+inline bool is_fluid_like(std::uint8_t k) {
+  return k != static_cast<std::uint8_t>(Kind::ghost);
+}
+
+} // namespace
+
+double smallest_eigenvalue_sym2(double a, double b, double c) {
+  const double m = 0.5 * (a + c), d = std::sqrt(0.25 * (a - c) * (a - c) + b * b);
+  return m - d;
+}
+
+double smallest_eigenvalue_sym3(const std::array<double, 6> &m) {
+  // Closed form for symmetric 3x3 (trigonometric method). m = xx, xy, xz, yy, yz, zz.
+  const double a = m[0], b = m[3], c = m[5], d = m[1], e = m[4], f = m[2];
+  const double p1 = d * d + e * e + f * f;
+  if (p1 < 1e-30 * (a * a + b * b + c * c + 1e-300))
+    return std::min({a, b, c});
+  const double q = (a + b + c) / 3.0;
+  const double p2 = (a - q) * (a - q) + (b - q) * (b - q) + (c - q) * (c - q) + 2.0 * p1;
+  const double p = std::sqrt(p2 / 6.0);
+  const double ba = (a - q) / p, bb = (b - q) / p, bc = (c - q) / p, bd = d / p, be = e / p,
+               bf = f / p;
+  const double detb =
+      ba * (bb * bc - be * be) - bd * (bd * bc - be * bf) + bf * (bd * be - bb * bf);
+  const double r = std::clamp(0.5 * detb, -1.0, 1.0);
+  const double phi = std::acos(r) / 3.0;
+  return q + 2.0 * p * std::cos(phi + 2.0 * std::numbers::pi / 3.0);
+}
+
+template <int D> void equation_of_state(ParticleStore<D> &ps, const Physics &phy) {
+  const Real c2 = Real(phy.c0 * phy.c0), rho0 = Real(phy.rho0);
+  const std::size_t n = ps.size();
+  const std::uint8_t *kind = ps.kind.data();
+  const Real *rho = ps.rho.data();
+  Real *p = ps.p.data();
+#pragma omp parallel for simd schedule(static)
+  for (std::size_t i = 0; i < n; ++i)
+    p[i] = kind[i] != static_cast<std::uint8_t>(Kind::ghost) ? c2 * (rho[i] - rho0) : p[i];
+}
+
+template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool> &body_no_slip) {
+  const std::size_t n = ps.size();
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    const bool fluid = is_fluid_like(ps.kind[i]);
+    ps.fluid_weight[i] = fluid ? Real(1) : Real(0);
+    const bool viscous = fluid || (ps.body[i] < body_no_slip.size() && body_no_slip[ps.body[i]]);
+    ps.visc_weight[i] = viscous ? Real(1) : Real(0);
+  }
+}
+
+// Adami et al. (2012): p_g = (sum_f p_f W_gf + g . sum_f rho_f (r_g - r_f) W_gf) / sum_f W_gf,
+// rho_g from the EOS, and for no-slip solids the velocity 2 u_w - u~_g (u_w = 0, fixed ghosts).
+template <int D>
+void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                    const Physics &phy) {
+  const Real *X[D], *U[D];
+  for (int d = 0; d < D; ++d) {
+    X[d] = ps.pos[d].data();
+    U[d] = ps.vel[d].data();
+  }
+  const Real *rho = ps.rho.data(), *wf = ps.fluid_weight.data();
+  Real *p = ps.p.data();
+  const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
+  const Real rho0 = Real(phy.rho0), inv_c2 = Real(1.0 / (phy.c0 * phy.c0));
+  const Real s2 = kernel.support2, a = kernel.a, inv_h = kernel.inv_h;
+  const bool no_slip = phy.no_slip;
+  const std::uint8_t *vw_body = ps.body.data();
+  const Real *vw = ps.visc_weight.data();
+  (void)vw_body;
+
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost))
+        continue;
+      const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0);
+      Real sw = 0, sp = 0, srx = 0, sry = 0, srz = 0, sux = 0, suy = 0, suz = 0;
+      for (int r = 0; r < nr; ++r) {
+        const std::uint32_t b = rows[r].begin, e = rows[r].end;
+#pragma omp simd reduction(+ : sw, sp, srx, sry, srz, sux, suy, suz)
+        for (std::uint32_t j = b; j < e; ++j) {
+          const Real rx = xi - X[0][j], ry = yi - X[1][j];
+          Real r2 = rx * rx + ry * ry, rz = 0;
+          if constexpr (D == 3) {
+            rz = zi - X[D - 1][j];
+            r2 += rz * rz;
+          }
+          const Real q = std::sqrt(r2) * inv_h;
+          const Real t = Real(1) - Real(0.5) * q;
+          const Real w = r2 < s2 ? a * t * t * t * t * (Real(2) * q + Real(1)) * wf[j] : Real(0);
+          sw += w;
+          sp += p[j] * w;
+          const Real rw = rho[j] * w;
+          srx += rw * rx;
+          sry += rw * ry;
+          if constexpr (D == 3)
+            srz += rw * rz;
+          sux += U[0][j] * w;
+          suy += U[1][j] * w;
+          if constexpr (D == 3)
+            suz += U[D - 1][j] * w;
+        }
+      }
+      Real pg = 0, ux = 0, uy = 0, uz = 0;
+      if (sw > Real(1e-6) * a) {
+        const Real inv = Real(1) / sw;
+        pg = (sp + gx * srx + gy * sry + gz * srz) * inv;
+        ux = -sux * inv;
+        uy = -suy * inv;
+        uz = -suz * inv;
+      }
+      p[i] = pg;
+      ps.rho[i] = rho0 + pg * inv_c2;
+      if (no_slip && vw[i] > Real(0)) {
+        ps.vel[0][i] = ux;
+        ps.vel[1][i] = uy;
+        if constexpr (D == 3)
+          ps.vel[2][i] = uz;
+      }
+    }
+  });
+}
+
+// Renormalisation matrix B_i = sum_j (r_j - r_i) (x) grad_i W_ij V_j (symmetric for a radial
+// kernel), raw gradient G_i = sum_j (rho_j - rho_i) grad_i W_ij V_j, and <grad rho>^L = B^-1 G.
+// lambda_i is B's smallest eigenvalue (Marrone et al. 2010), the normal -sum grad_i W_ij V_j.
+template <int D>
+void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                      bool with_surface) {
+  const Real *X[D];
+  for (int d = 0; d < D; ++d)
+    X[d] = ps.pos[d].data();
+  const Real *rho = ps.rho.data(), *mass = ps.mass.data();
+  const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h;
+
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (!is_fluid_like(ps.kind[i])) {
+        for (int d = 0; d < D; ++d)
+          ps.grad_rho[d][i] = 0;
+        ps.lambda[i] = 1;
+        continue;
+      }
+      const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0), ri = rho[i];
+      Real bxx = 0, bxy = 0, bxz = 0, byy = 0, byz = 0, bzz = 0, gx = 0, gy = 0, gz = 0;
+      Real nx = 0, ny = 0, nz = 0;
+      for (int r = 0; r < nr; ++r) {
+        const std::uint32_t b = rows[r].begin, e = rows[r].end;
+#pragma omp simd reduction(+ : bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz, nx, ny, nz)
+        for (std::uint32_t j = b; j < e; ++j) {
+          const Real rx = X[0][j] - xi, ry = X[1][j] - yi; // r_ji = r_j - r_i
+          Real r2 = rx * rx + ry * ry, rz = 0;
+          if constexpr (D == 3) {
+            rz = X[D - 1][j] - zi;
+            r2 += rz * rz;
+          }
+          const Real q = std::sqrt(r2) * inv_h;
+          const Real t = Real(1) - Real(0.5) * q;
+          const Real fv = r2 < s2 ? f * t * t * t * mass[j] / rho[j] : Real(0); // F V_j
+          // grad_i W_ij V_j = -r_ji F V_j
+          bxx -= fv * rx * rx;
+          bxy -= fv * rx * ry;
+          byy -= fv * ry * ry;
+          const Real dr = (rho[j] - ri) * fv;
+          gx -= dr * rx;
+          gy -= dr * ry;
+          nx += fv * rx;
+          ny += fv * ry;
+          if constexpr (D == 3) {
+            bxz -= fv * rx * rz;
+            byz -= fv * ry * rz;
+            bzz -= fv * rz * rz;
+            gz -= dr * rz;
+            nz += fv * rz;
+          }
+        }
+      }
+      double lam;
+      if constexpr (D == 2) {
+        lam = smallest_eigenvalue_sym2(bxx, bxy, byy);
+        const double det = double(bxx) * byy - double(bxy) * bxy;
+        if (lam > 0.05 && std::abs(det) > 1e-12) {
+          ps.grad_rho[0][i] = Real((byy * gx - bxy * gy) / det);
+          ps.grad_rho[1][i] = Real((-bxy * gx + bxx * gy) / det);
+        } else {
+          ps.grad_rho[0][i] = gx;
+          ps.grad_rho[1][i] = gy;
+        }
+      } else {
+        lam = smallest_eigenvalue_sym3({bxx, bxy, bxz, byy, byz, bzz});
+        // Inverse through the adjugate.
+        const double c00 = double(byy) * bzz - double(byz) * byz;
+        const double c01 = double(bxz) * byz - double(bxy) * bzz;
+        const double c02 = double(bxy) * byz - double(bxz) * byy;
+        const double det = bxx * c00 + bxy * c01 + bxz * c02;
+        if (lam > 0.05 && std::abs(det) > 1e-12) {
+          const double c11 = double(bxx) * bzz - double(bxz) * bxz;
+          const double c12 = double(bxz) * bxy - double(bxx) * byz;
+          const double c22 = double(bxx) * byy - double(bxy) * bxy;
+          const double inv = 1.0 / det;
+          ps.grad_rho[0][i] = Real((c00 * gx + c01 * gy + c02 * gz) * inv);
+          ps.grad_rho[1][i] = Real((c01 * gx + c11 * gy + c12 * gz) * inv);
+          ps.grad_rho[2][i] = Real((c02 * gx + c12 * gy + c22 * gz) * inv);
+        } else {
+          ps.grad_rho[0][i] = gx;
+          ps.grad_rho[1][i] = gy;
+          ps.grad_rho[2][i] = gz;
+        }
+      }
+      ps.lambda[i] = Real(lam);
+      if (with_surface) {
+        ps.normal[0][i] = nx;
+        ps.normal[1][i] = ny;
+        if constexpr (D == 3)
+          ps.normal[2][i] = nz;
+      }
+    }
+  });
+}
+
+// Marrone et al. (2010): lambda < 0.2 is free surface, lambda > 0.75 interior; in between the
+// particle is on the surface when its scan region is empty: the cone of half-angle 45 degrees
+// about the normal within sqrt(2) h, and the ball of radius h centred at r_i + h n beyond it.
+template <int D>
+void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
+  const Real h = kernel.h, h2 = h * h, near2 = Real(2) * h2, s2 = kernel.support2;
+  const Real cos45 = Real(std::numbers::sqrt2 / 2);
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
+        ps.surface[i] = 0;
+        continue;
+      }
+      const Real lam = ps.lambda[i];
+      if (lam < lambda_surface || lam > lambda_interior) {
+        ps.surface[i] = lam < lambda_surface;
+        continue;
+      }
+      Real n[D], xi[D], nn = 0;
+      for (int d = 0; d < D; ++d) {
+        n[d] = ps.normal[d][i];
+        xi[d] = ps.pos[d][i];
+        nn += n[d] * n[d];
+      }
+      if (!(nn > Real(0))) {
+        ps.surface[i] = 0;
+        continue;
+      }
+      const Real inv = Real(1) / std::sqrt(nn);
+      Real t[D];
+      for (int d = 0; d < D; ++d) {
+        n[d] *= inv;
+        t[d] = xi[d] + h * n[d];
+      }
+      bool occupied = false;
+      for (int r = 0; r < nr && !occupied; ++r)
+        for (std::uint32_t j = rows[r].begin; j < rows[r].end && !occupied; ++j) {
+          if (j == i)
+            continue;
+          Real rji[D], r2 = 0, dn = 0, dt2 = 0;
+          for (int d = 0; d < D; ++d) {
+            rji[d] = ps.pos[d][j] - xi[d];
+            r2 += rji[d] * rji[d];
+            dn += rji[d] * n[d];
+            const Real e = ps.pos[d][j] - t[d];
+            dt2 += e * e;
+          }
+          if (r2 >= s2)
+            continue;
+          if (r2 < near2)
+            occupied = dn > cos45 * std::sqrt(r2);
+          else
+            occupied = dt2 < h2;
+        }
+      ps.surface[i] = !occupied;
+    }
+  });
+}
+
+template <int D>
+RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
+                               const WendlandC2<D> &kernel, const Physics &phy) {
+  const Real *X[D], *U[D], *G[D];
+  for (int d = 0; d < D; ++d) {
+    X[d] = ps.pos[d].data();
+    U[d] = ps.vel[d].data();
+    G[d] = ps.grad_rho[d].data();
+  }
+  const Real *rho = ps.rho.data(), *p = ps.p.data(), *mass = ps.mass.data();
+  const Real *wf = ps.fluid_weight.data(), *wv = ps.visc_weight.data();
+  const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h, h = kernel.h;
+  const Real diff_coef = Real(phy.delta * phy.c0 * phy.h);            // delta c0 h, Eq. 4
+  const Real visc_coef = Real(phy.alpha * phy.c0 * phy.h * phy.rho0); // alpha c0 h rho0, Eq. 5
+  const Real eta2 = Real(0.01) * h * h;
+  const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
+  const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
+
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
+        // Ghosts are fixed; buffer particles have frozen rates (Section 2.3).
+        ps.drho[i] = 0;
+        for (int d = 0; d < D; ++d)
+          ps.acc[d][i] = 0;
+        continue;
+      }
+      const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0);
+      const Real uxi = U[0][i], uyi = U[1][i], uzi = D == 3 ? U[D - 1][i] : Real(0);
+      const Real gxi = G[0][i], gyi = G[1][i], gzi = D == 3 ? G[D - 1][i] : Real(0);
+      const Real ri = rho[i], pi_ = p[i];
+      // Eq. 6 acts between a free-surface fluid particle and a ghost particle.
+      const Real surf = treat && ps.surface[i] ? Real(1) : Real(0);
+      Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
+      for (int r = 0; r < nr; ++r) {
+        const std::uint32_t b = rows[r].begin, e = rows[r].end;
+#pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz)
+        for (std::uint32_t j = b; j < e; ++j) {
+          const Real rx = X[0][j] - xi, ry = X[1][j] - yi; // r_ji
+          Real r2 = rx * rx + ry * ry, rz = 0;
+          if constexpr (D == 3) {
+            rz = X[D - 1][j] - zi;
+            r2 += rz * rz;
+          }
+          const Real q = std::sqrt(r2) * inv_h;
+          const Real t = Real(1) - Real(0.5) * q;
+          const Real fv = r2 < s2 ? f * t * t * t * mass[j] / rho[j] : Real(0); // F V_j
+          const Real wfj = wf[j];
+          // Continuity: -rho_i sum (u_j - u_i) . grad_i W V_j; ghosts carry the wall velocity 0.
+          Real du = (U[0][j] * wfj - uxi) * rx + (U[1][j] * wfj - uyi) * ry;
+          // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
+          Real dv = (U[0][j] - uxi) * rx + (U[1][j] - uyi) * ry;
+          // Density diffusion pi_ij (Eq. 4), between fluid particles.
+          Real gr = (gxi + G[0][j]) * rx + (gyi + G[1][j]) * ry;
+          if constexpr (D == 3) {
+            du += (U[D - 1][j] * wfj - uzi) * rz;
+            dv += (U[D - 1][j] - uzi) * rz;
+            gr += (gzi + G[D - 1][j]) * rz;
+          }
+          cont += du * fv;
+          diff += (Real(2) * (rho[j] - ri) - gr) * fv * wfj;
+          // Pressure, Eq. 3 with the negative-pressure treatment of Eq. 6.
+          Real psum = pi_ + p[j];
+          psum = (psum < Real(0) && surf * (Real(1) - wfj) > Real(0)) ? Real(0) : psum;
+          const Real visc = dv / (r2 + eta2) * wv[j];
+          const Real kp = psum * fv, kv = visc * fv;
+          px += kp * rx;
+          py += kp * ry;
+          vx += kv * rx;
+          vy += kv * ry;
+          if constexpr (D == 3) {
+            pz += kp * rz;
+            vz += kv * rz;
+          }
+        }
+      }
+      const Real inv_rho = Real(1) / ri;
+      ps.drho[i] = ri * cont - diff_coef * diff;
+      ps.acc[0][i] = (px - visc_coef * vx) * inv_rho + gx;
+      ps.acc[1][i] = (py - visc_coef * vy) * inv_rho + gy;
+      if constexpr (D == 3)
+        ps.acc[2][i] = (pz - visc_coef * vz) * inv_rho + gz;
+    }
+  });
+
+  RateBounds rb;
+  double ms = 0, ma = 0;
+  const std::size_t n = ps.size();
+#pragma omp parallel for reduction(max : ms, ma) schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
+      continue;
+    double u2 = 0, a2 = 0;
+    for (int d = 0; d < D; ++d) {
+      u2 += double(ps.vel[d][i]) * ps.vel[d][i];
+      a2 += double(ps.acc[d][i]) * ps.acc[d][i];
+    }
+    ms = std::max(ms, u2);
+    ma = std::max(ma, a2);
+  }
+  rb.max_speed = std::sqrt(ms);
+  rb.max_acc = std::sqrt(ma);
+  return rb;
+}
+
+#define SPH_INSTANTIATE(D)                                                                         \
+  template void equation_of_state<D>(ParticleStore<D> &, const Physics &);                         \
+  template void pair_weights<D>(ParticleStore<D> &, const std::vector<bool> &);                    \
+  template void ghost_pressure<D>(ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &,  \
+                                  const Physics &);                                                \
+  template void density_gradient<D>(ParticleStore<D> &, const CellGrid<D> &,                       \
+                                    const WendlandC2<D> &, bool);                                  \
+  template void free_surface<D>(ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &);   \
+  template RateBounds continuity_momentum<D>(ParticleStore<D> &, const CellGrid<D> &,              \
+                                             const WendlandC2<D> &, const Physics &);
+SPH_INSTANTIATE(2)
+SPH_INSTANTIATE(3)
+#undef SPH_INSTANTIATE
+
+} // namespace sph

@@ -1,0 +1,101 @@
+#include "sph/probes.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace sph {
+
+namespace {
+template <int D, class F>
+void for_each_near(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &k,
+                   const std::array<Real, D> &x, F &&f) {
+  IndexRange rows[CellGrid<D>::rows];
+  const int nr = grid.neighbour_rows_of_point(x, rows);
+  for (int r = 0; r < nr; ++r)
+    for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+      if (ps.kind[j] == static_cast<std::uint8_t>(Kind::ghost))
+        continue;
+      std::array<Real, D> d;
+      Real r2 = 0;
+      for (int c = 0; c < D; ++c) {
+        d[c] = x[c] - ps.pos[c][j];
+        r2 += d[c] * d[c];
+      }
+      if (r2 < k.support2)
+        f(j, d, k.W(r2));
+    }
+}
+} // namespace
+
+template <int D>
+double probe_pressure(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                      const WendlandC2<D> &kernel, const Physics &phy,
+                      const std::array<Real, D> &x) {
+  double sw = 0, sp = 0, sh = 0;
+  for_each_near<D>(ps, grid, kernel, x, [&](std::uint32_t j, const std::array<Real, D> &d, Real w) {
+    sw += w;
+    sp += double(ps.p[j]) * w;
+    double gr = 0;
+    for (int c = 0; c < D; ++c)
+      gr += phy.g[c] * d[c];
+    sh += double(ps.rho[j]) * gr * w;
+  });
+  return sw > 1e-6 * kernel.a ? (sp + sh) / sw : 0.0;
+}
+
+template <int D>
+double fluid_indicator(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                       const WendlandC2<D> &kernel, const std::array<Real, D> &x) {
+  double s = 0;
+  for_each_near<D>(ps, grid, kernel, x, [&](std::uint32_t j, const std::array<Real, D> &, Real w) {
+    s += double(w) * ps.mass[j] / ps.rho[j];
+  });
+  return s;
+}
+
+template <int D>
+double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                  const std::array<Real, D - 1> &horizontal, double z_min, double z_max,
+                  double dx) {
+  const double dz = dx / 8;
+  std::array<Real, D> x;
+  for (int c = 0; c < D - 1; ++c)
+    x[c] = horizontal[c];
+  double above = 0; // indicator at the point above
+  for (double z = z_max; z >= z_min; z -= dz) {
+    x[D - 1] = Real(z);
+    const double s = fluid_indicator<D>(ps, grid, kernel, x);
+    if (s >= gauge_threshold) {
+      if (z == z_max)
+        return z;
+      // Linear interpolation between z (s >= threshold) and z + dz (above < threshold).
+      return z + dz * (s - gauge_threshold) / (s - above);
+    }
+    above = s;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+template <int D> double front_position(const ParticleStore<D> &ps) {
+  double xmax = std::numeric_limits<double>::lowest();
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid))
+      xmax = std::max(xmax, double(ps.pos[0][i]));
+  return xmax;
+}
+
+#define SPH_INSTANTIATE(D)                                                                         \
+  template double probe_pressure<D>(const ParticleStore<D> &, const CellGrid<D> &,                 \
+                                    const WendlandC2<D> &, const Physics &,                        \
+                                    const std::array<Real, D> &);                                  \
+  template double fluid_indicator<D>(const ParticleStore<D> &, const CellGrid<D> &,                \
+                                     const WendlandC2<D> &, const std::array<Real, D> &);          \
+  template double wave_gauge<D>(const ParticleStore<D> &, const CellGrid<D> &,                     \
+                                const WendlandC2<D> &, const std::array<Real, D - 1> &, double,    \
+                                double, double);                                                   \
+  template double front_position<D>(const ParticleStore<D> &);
+SPH_INSTANTIATE(2)
+SPH_INSTANTIATE(3)
+#undef SPH_INSTANTIATE
+
+} // namespace sph

@@ -1,0 +1,207 @@
+#include "sph/run.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+#include "sph/probes.hpp"
+#include "sph/snapshot.hpp"
+#include "sph/solver.hpp"
+
+namespace sph {
+
+std::string snapshot_name(std::int64_t k) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "snap_%06lld.h5", static_cast<long long>(k));
+  return buf;
+}
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// Appends rows to monitors.csv: time and every probe the case asks for.
+template <int D> class Monitors {
+public:
+  Monitors(const Case &c, const fs::path &file, double t_resume, bool resume) : c_(c), file_(file) {
+    std::ostringstream head;
+    head << "time";
+    if (c.front_position)
+      head << ",front_x";
+    for (auto &p : c.pressure_probes)
+      head << ",p_" << p.name;
+    for (auto &g : c.wave_gauges)
+      head << ",eta_" << g.name;
+    // On resume keep the rows up to the resume time, so the log continues seamlessly.
+    std::string kept;
+    if (resume && fs::exists(file)) {
+      std::ifstream in(file);
+      std::string line;
+      std::getline(in, line);
+      while (std::getline(in, line)) {
+        if (line.empty())
+          continue;
+        if (std::stod(line.substr(0, line.find(','))) <= t_resume * (1 + 1e-12) + 1e-15)
+          kept += line + "\n";
+      }
+    }
+    const fs::path tmp = file.string() + ".tmp";
+    {
+      std::ofstream out(tmp, std::ios::trunc);
+      out << head.str() << "\n" << kept;
+    }
+    fs::rename(tmp, file);
+    out_.open(file, std::ios::app);
+    out_.precision(9);
+  }
+
+  bool any() const {
+    return c_.front_position || !c_.pressure_probes.empty() || !c_.wave_gauges.empty();
+  }
+
+  void record(Solver<D> &s) {
+    s.refresh();
+    const auto &ps = s.particles();
+    out_ << s.time();
+    if (c_.front_position)
+      out_ << "," << front_position<D>(ps);
+    for (auto &p : c_.pressure_probes) {
+      std::array<Real, D> x;
+      for (int d = 0; d < D; ++d)
+        x[d] = Real(p.position[d]);
+      out_ << "," << probe_pressure<D>(ps, s.grid(), s.kernel(), s.physics(), x);
+    }
+    if (!c_.wave_gauges.empty()) {
+      double zmin = 1e300, zmax = -1e300;
+      for (Real z : ps.pos[D - 1]) {
+        zmin = std::min(zmin, double(z));
+        zmax = std::max(zmax, double(z));
+      }
+      for (auto &g : c_.wave_gauges) {
+        std::array<Real, D - 1> x;
+        for (int d = 0; d < D - 1; ++d)
+          x[d] = Real(g.position[d]);
+        out_ << "," << wave_gauge<D>(ps, s.grid(), s.kernel(), x, zmin, zmax + 2 * c_.dx, c_.dx);
+      }
+    }
+    out_ << "\n";
+    out_.flush();
+  }
+
+private:
+  const Case &c_;
+  fs::path file_;
+  std::ofstream out_;
+};
+
+template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
+  fs::create_directories(opt.out_dir);
+  ParticleStore<D> ps;
+  SnapshotMeta meta;
+  read_snapshot(opt.input, ps, meta);
+  const double t0 = opt.resume ? meta.time : 0.0;
+  const std::int64_t step0 = opt.resume ? meta.step : 0;
+  Solver<D> solver(c, std::move(ps), t0, step0);
+
+  SnapshotMeta out_meta;
+  out_meta.dx = c.dx;
+  out_meta.h = solver.physics().h;
+  out_meta.c0 = solver.physics().c0;
+  out_meta.rho0 = c.density;
+  out_meta.dimension = D;
+  out_meta.case_text = c.source_text;
+  out_meta.case_name = c.name;
+
+  const double snap_dt = c.snapshot_interval > 0 ? c.snapshot_interval : c.t_end;
+  const double mon_dt = c.monitor_interval > 0 ? c.monitor_interval : snap_dt;
+  // Output k is at time k * snap_dt; the counters continue from the resume time.
+  auto index_after = [](double t, double every) {
+    return static_cast<std::int64_t>(std::floor(t / every * (1 + 1e-12) + 1e-9)) + 1;
+  };
+  std::int64_t next_snap = opt.resume ? index_after(t0, snap_dt) : 0;
+  std::int64_t next_mon = opt.resume ? index_after(t0, mon_dt) : 0;
+
+  // The XDMF series: existing snapshots up to the resume time, then new ones.
+  std::map<std::int64_t, XdmfEntry> series;
+  if (opt.resume)
+    for (std::int64_t k = 0; k < next_snap; ++k) {
+      const fs::path f = opt.out_dir / snapshot_name(k);
+      if (!fs::exists(f))
+        continue;
+      const SnapshotMeta m = read_snapshot_meta(f);
+      series[k] = XdmfEntry{snapshot_name(k), m.time, read_snapshot_size(f), D};
+    }
+  Monitors<D> monitors(c, opt.out_dir / "monitors.csv", t0, opt.resume);
+
+  auto write_snap = [&](std::int64_t k) {
+    solver.refresh();
+    out_meta.time = solver.time();
+    out_meta.step = solver.step();
+    write_snapshot(opt.out_dir / snapshot_name(k), solver.particles(), out_meta);
+    series[k] = XdmfEntry{snapshot_name(k), solver.time(), solver.particles().size(), D};
+    std::vector<XdmfEntry> v;
+    for (auto &[kk, e] : series)
+      v.push_back(e);
+    write_xdmf(opt.out_dir / "snapshots.xdmf", v);
+  };
+
+  const auto wall0 = std::chrono::steady_clock::now();
+  auto wall = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  };
+  double last_report = -1e9;
+  RunResult res;
+  const double eps = 1e-12 * std::max(1.0, c.t_end);
+
+  auto outputs_due = [&] {
+    if (next_snap * snap_dt <= solver.time() + eps || solver.time() >= c.t_end - eps) {
+      write_snap(next_snap);
+      next_snap = index_after(solver.time(), snap_dt);
+    }
+    if (monitors.any() && next_mon * mon_dt <= solver.time() + eps) {
+      monitors.record(solver);
+      next_mon = index_after(solver.time(), mon_dt);
+    }
+  };
+  if (!opt.resume)
+    outputs_due();
+
+  while (solver.time() < c.t_end - eps && (opt.max_steps < 0 || res.steps < opt.max_steps)) {
+    const double t_event =
+        std::min({next_snap * snap_dt, monitors.any() ? next_mon * mon_dt : 1e300, c.t_end});
+    solver.advance(t_event - solver.time());
+    ++res.steps;
+    outputs_due();
+    if (opt.on_progress && wall() - last_report >= opt.progress_interval_s) {
+      last_report = wall();
+      Progress p;
+      p.t = solver.time();
+      p.t_end = c.t_end;
+      p.dt = solver.last_dt();
+      p.step = solver.step();
+      p.particles = solver.particles().size();
+      p.wall_s = wall();
+      p.particle_steps_per_s = p.wall_s > 0 ? double(res.steps) * p.particles / p.wall_s : 0;
+      const double rate = (p.t - t0) / std::max(p.wall_s, 1e-9);
+      p.eta_s = rate > 0 ? (c.t_end - p.t) / rate : 0;
+      opt.on_progress(p);
+    }
+  }
+  res.t = solver.time();
+  res.wall_s = wall();
+  res.particles = solver.particles().size();
+  res.particle_steps_per_s = res.wall_s > 0 ? double(res.steps) * res.particles / res.wall_s : 0;
+  res.store_bytes = solver.particles().bytes();
+  return res;
+}
+
+} // namespace
+
+RunResult run_case(const Case &c, const RunOptions &opt) {
+  return c.dimension == 2 ? run_dim<2>(c, opt) : run_dim<3>(c, opt);
+}
+
+} // namespace sph

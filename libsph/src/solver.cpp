@@ -1,0 +1,267 @@
+#include "sph/solver.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace sph {
+
+namespace {
+double default_cfl(Integrator in) {
+  return in == Integrator::rk4 ? 1.5 : 0.2;
+}
+} // namespace
+
+template <int D>
+Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int64_t step)
+    : case_(c), integrator_(c.integrator), cfl_(c.cfl > 0 ? c.cfl : default_cfl(c.integrator)),
+      kernel_(c.h_over_dx * c.dx), ps_(std::move(particles)), t_(t), step_(step) {
+  if (c.dimension != D)
+    throw CaseError(c.file.string() + ": scene.dimension is " + std::to_string(c.dimension) +
+                    " but the particles are " + std::to_string(D) + "D");
+  phy_.rho0 = c.density;
+  phy_.c0 = sound_speed(c);
+  phy_.h = c.h_over_dx * c.dx;
+  phy_.dx = c.dx;
+  phy_.delta = c.delta;
+  phy_.alpha = c.alpha;
+  phy_.nu = c.kinematic_viscosity;
+  phy_.g = c.gravity;
+
+  // What the scene needs, decided once from the case and the particles.
+  std::size_t n_bodies = 1;
+  if (c.tank)
+    ++n_bodies;
+  n_bodies += c.obstacles.size();
+  body_no_slip_.assign(std::max<std::size_t>(n_bodies, 256), false);
+  // Body numbering (shared with libgeom): 0 fluid, 1 the tank, 2.. the obstacles in case order.
+  if (c.tank)
+    body_no_slip_[1] = c.tank->slip == Slip::no_slip;
+  for (std::size_t k = 0; k < c.obstacles.size(); ++k)
+    body_no_slip_[2 + k] = c.obstacles[k].slip == Slip::no_slip;
+  for (std::size_t i = 0; i < ps_.size(); ++i)
+    if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::ghost)) {
+      feat_.ghosts = true;
+      if (body_no_slip_[ps_.body[i]])
+        feat_.no_slip = true;
+    }
+  feat_.free_surface = feat_.ghosts && c.negative_pressure_treatment;
+  feat_.density_diffusion = c.delta > 0;
+  feat_.laminar_viscosity = c.kinematic_viscosity > 0;
+  phy_.negative_pressure_treatment = feat_.free_surface;
+  phy_.no_slip = feat_.no_slip;
+
+  WorkLayout layout;
+  layout.stage_start = true;
+  layout.stage_sum = integrator_ == Integrator::rk4;
+  layout.free_surface = feat_.free_surface;
+  ps_.set_layout(layout);
+
+  // The grid covers the particles with a margin, and room above for splashes.
+  std::array<double, D> lo, hi;
+  lo.fill(std::numeric_limits<double>::max());
+  hi.fill(std::numeric_limits<double>::lowest());
+  for (int d = 0; d < D; ++d)
+    for (Real x : ps_.pos[d]) {
+      lo[d] = std::min(lo[d], double(x));
+      hi[d] = std::max(hi[d], double(x));
+    }
+  if (ps_.size() == 0)
+    throw CaseError(c.file.string() + ": the scene has no particles");
+  const double cell = kernel_.support;
+  for (int d = 0; d < D; ++d) {
+    lo[d] -= 2 * cell;
+    hi[d] += 2 * cell;
+  }
+  hi[D - 1] += 0.5 * (hi[D - 1] - lo[D - 1]);
+  grid_.setup(lo, hi, cell);
+}
+
+template <int D> std::size_t Solver<D>::fluid_count() const {
+  return static_cast<std::size_t>(
+      std::count(ps_.kind.begin(), ps_.kind.end(), static_cast<std::uint8_t>(Kind::fluid)));
+}
+
+template <int D> void Solver<D>::refresh() {
+  grid_.sort(ps_);
+  pair_weights(ps_, body_no_slip_);
+}
+
+// The right-hand side, in the paper's order.
+template <int D> void Solver<D>::evaluate(bool first_stage) {
+  equation_of_state(ps_, phy_);
+  if (feat_.ghosts)
+    ghost_pressure(ps_, grid_, kernel_, phy_);
+  const bool surface = first_stage && feat_.free_surface;
+  if (feat_.density_diffusion || surface)
+    density_gradient(ps_, grid_, kernel_, surface);
+  if (surface)
+    free_surface(ps_, grid_, kernel_);
+  bounds_ = continuity_momentum(ps_, grid_, kernel_, phy_);
+}
+
+template <int D> double Solver<D>::stable_dt() const {
+  const double h = phy_.h;
+  double dt = cfl_ * h / (phy_.c0 + bounds_.max_speed);
+  if (bounds_.max_acc > 0)
+    dt = std::min(dt, 0.25 * std::sqrt(h / bounds_.max_acc));
+  // Viscous limit: Eq. 5 acts like nu = alpha h c0 / (2 (D + 2)), plus the laminar viscosity.
+  const double nu = phy_.alpha * h * phy_.c0 / (2.0 * (D + 2)) + phy_.nu;
+  if (nu > 0)
+    dt = std::min(dt, 0.125 * h * h / nu);
+  return dt;
+}
+
+template <int D> void Solver<D>::check_finite() const {
+  const double limit = phy_.c0;
+  if (std::isfinite(bounds_.max_speed) && bounds_.max_speed < limit &&
+      std::isfinite(bounds_.max_acc))
+    return;
+  for (std::size_t i = 0; i < ps_.size(); ++i) {
+    double u2 = 0;
+    bool finite = std::isfinite(ps_.rho[i]);
+    for (int d = 0; d < D; ++d) {
+      u2 += double(ps_.vel[d][i]) * ps_.vel[d][i];
+      finite = finite && std::isfinite(ps_.pos[d][i]) && std::isfinite(ps_.acc[d][i]);
+    }
+    if (!finite || !(std::sqrt(u2) < limit)) {
+      std::ostringstream os;
+      os << "blow-up at step " << step_ << ", t = " << t_ << " s: particle id " << ps_.id[i] << " ("
+         << kind_name(ps_.kind_of(i)) << ") at (";
+      for (int d = 0; d < D; ++d)
+        os << (d ? ", " : "") << ps_.pos[d][i];
+      os << ") has "
+         << (finite ? "speed " + std::to_string(std::sqrt(u2)) + " m/s >= c0"
+                    : std::string("a non-finite value"));
+      throw BlowUpError(os.str());
+    }
+  }
+}
+
+template <int D> double Solver<D>::advance(double dt_max) {
+  refresh();
+  evaluate(true);
+  check_finite();
+  double dt = std::min(stable_dt(), dt_max);
+  if (integrator_ == Integrator::rk4)
+    step_rk4(dt);
+  else
+    step_symplectic(dt);
+  dt_ = dt;
+  t_ += dt;
+  ++step_;
+  return dt;
+}
+
+// Classical 4th-order Runge-Kutta on (r, u, rho); the rates at the step start are in place.
+// Ghost positions are multiplied by fluid_weight = 0 and stay fixed.
+template <int D> void Solver<D>::step_rk4(double dt) {
+  const std::size_t n = ps_.size();
+  const Real h2 = Real(0.5 * dt), h1 = Real(dt), h6 = Real(dt / 6.0);
+  auto &P = ps_;
+  // stage 1: save y0, sum = k1, y = y0 + dt/2 k1
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real w = P.fluid_weight[i];
+    for (int d = 0; d < D; ++d) {
+      P.pos0[d][i] = P.pos[d][i];
+      P.vel0[d][i] = P.vel[d][i];
+      P.pos_sum[d][i] = P.vel[d][i] * w;
+      P.vel_sum[d][i] = P.acc[d][i];
+      P.pos[d][i] += h2 * P.vel[d][i] * w;
+      P.vel[d][i] += h2 * P.acc[d][i];
+    }
+    P.rho0[i] = P.rho[i];
+    P.rho_sum[i] = P.drho[i];
+    P.rho[i] += h2 * P.drho[i];
+  }
+  for (int stage = 2; stage <= 4; ++stage) {
+    evaluate(false);
+    const Real c = stage == 4 ? Real(1) : Real(2); // weight in the sum
+    const Real a = stage == 2 ? h2 : h1;           // y = y0 + a k
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i) {
+      const Real w = P.fluid_weight[i];
+      for (int d = 0; d < D; ++d) {
+        const Real kx = P.vel[d][i] * w, ku = P.acc[d][i];
+        if (stage < 4) {
+          P.pos_sum[d][i] += c * kx;
+          P.vel_sum[d][i] += c * ku;
+          P.pos[d][i] = P.pos0[d][i] + a * kx;
+          P.vel[d][i] = P.vel0[d][i] + a * ku;
+        } else {
+          P.pos[d][i] = P.pos0[d][i] + h6 * (P.pos_sum[d][i] + kx);
+          P.vel[d][i] = P.vel0[d][i] + h6 * (P.vel_sum[d][i] + ku);
+        }
+      }
+      if (stage < 4) {
+        P.rho_sum[i] += c * P.drho[i];
+        P.rho[i] = P.rho0[i] + a * P.drho[i];
+      } else {
+        P.rho[i] = P.rho0[i] + h6 * (P.rho_sum[i] + P.drho[i]);
+      }
+    }
+  }
+}
+
+// Two-stage symplectic (position Verlet) scheme, as in DualSPHysics:
+//   predictor  u* = u + dt/2 a,  rho* = rho + dt/2 drho,  r* = r + dt/2 u
+//   corrector  u' = u + dt a*,   rho' = rho + dt drho*,   r' = r* + dt/2 u'
+template <int D> void Solver<D>::step_symplectic(double dt) {
+  const std::size_t n = ps_.size();
+  const Real h2 = Real(0.5 * dt), h1 = Real(dt);
+  auto &P = ps_;
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real w = P.fluid_weight[i];
+    for (int d = 0; d < D; ++d) {
+      P.vel0[d][i] = P.vel[d][i];
+      P.pos[d][i] += h2 * P.vel[d][i] * w;
+      P.vel[d][i] += h2 * P.acc[d][i];
+    }
+    P.rho0[i] = P.rho[i];
+    P.rho[i] += h2 * P.drho[i];
+  }
+  evaluate(false);
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    const Real w = P.fluid_weight[i];
+    for (int d = 0; d < D; ++d) {
+      P.vel[d][i] = P.vel0[d][i] + h1 * P.acc[d][i];
+      P.pos[d][i] += h2 * P.vel[d][i] * w;
+    }
+    P.rho[i] = P.rho0[i] + h1 * P.drho[i];
+  }
+}
+
+template <int D> std::uint64_t Solver<D>::count_pairs() const {
+  std::uint64_t total = 0;
+  const Real s2 = kernel_.support2;
+  const std::ptrdiff_t nc = static_cast<std::ptrdiff_t>(grid_.cell_count());
+#pragma omp parallel for schedule(dynamic, 8) reduction(+ : total)
+  for (std::ptrdiff_t c = 0; c < nc; ++c) {
+    const IndexRange cr = grid_.cell(static_cast<std::size_t>(c));
+    IndexRange rows[CellGrid<D>::rows];
+    const int nr = grid_.neighbour_rows(static_cast<std::size_t>(c), rows);
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+        continue;
+      for (int r = 0; r < nr; ++r)
+        for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+          Real r2 = 0;
+          for (int d = 0; d < D; ++d) {
+            const Real e = ps_.pos[d][j] - ps_.pos[d][i];
+            r2 += e * e;
+          }
+          total += r2 < s2;
+        }
+    }
+  }
+  return total;
+}
+
+template class Solver<2>;
+template class Solver<3>;
+
+} // namespace sph
