@@ -94,35 +94,41 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
   (void)vw_body;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    // Loop constants as locals, so that the vectoriser sees them as invariant.
+    const Real s2_l = s2, a_l = a, inv_h_l = inv_h;
+    const Real *__restrict pj = p, *__restrict rhoj = rho, *__restrict wfj_ = wf;
+    const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
+    const Real *__restrict u0 = U[0], *__restrict u1 = U[1], *__restrict u2 = U[D - 1];
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost))
         continue;
       const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0);
       Real sw = 0, sp = 0, srx = 0, sry = 0, srz = 0, sux = 0, suy = 0, suz = 0;
       for (int r = 0; r < nr; ++r) {
-        const std::uint32_t b = rows[r].begin, e = rows[r].end;
+        const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
 #pragma omp simd reduction(+ : sw, sp, srx, sry, srz, sux, suy, suz)
-        for (std::uint32_t j = b; j < e; ++j) {
-          const Real rx = xi - X[0][j], ry = yi - X[1][j];
+        for (std::ptrdiff_t j = b; j < e; ++j) {
+          const Real rx = xi - x0[j], ry = yi - x1[j];
           Real r2 = rx * rx + ry * ry, rz = 0;
           if constexpr (D == 3) {
-            rz = zi - X[D - 1][j];
+            rz = zi - x2[j];
             r2 += rz * rz;
           }
-          const Real q = std::sqrt(r2) * inv_h;
+          const Real q = std::sqrt(r2) * inv_h_l;
           const Real t = Real(1) - Real(0.5) * q;
-          const Real w = r2 < s2 ? a * t * t * t * t * (Real(2) * q + Real(1)) * wf[j] : Real(0);
+          const Real w =
+              r2 < s2_l ? a_l * t * t * t * t * (Real(2) * q + Real(1)) * wfj_[j] : Real(0);
           sw += w;
-          sp += p[j] * w;
-          const Real rw = rho[j] * w;
+          sp += pj[j] * w;
+          const Real rw = rhoj[j] * w;
           srx += rw * rx;
           sry += rw * ry;
           if constexpr (D == 3)
             srz += rw * rz;
-          sux += U[0][j] * w;
-          suy += U[1][j] * w;
+          sux += u0[j] * w;
+          suy += u1[j] * w;
           if constexpr (D == 3)
-            suz += U[D - 1][j] * w;
+            suz += u2[j] * w;
         }
       }
       Real pg = 0, ux = 0, uy = 0, uz = 0;
@@ -158,6 +164,10 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
   const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    // Loop constants as locals, so that the vectoriser sees them as invariant.
+    const Real s2_l = s2, f_l = f, inv_h_l = inv_h;
+    const Real *__restrict rhoj = rho, *__restrict massj = mass;
+    const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (!is_fluid_like(ps.kind[i])) {
         for (int d = 0; d < D; ++d)
@@ -169,23 +179,23 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
       Real bxx = 0, bxy = 0, bxz = 0, byy = 0, byz = 0, bzz = 0, gx = 0, gy = 0, gz = 0;
       Real nx = 0, ny = 0, nz = 0;
       for (int r = 0; r < nr; ++r) {
-        const std::uint32_t b = rows[r].begin, e = rows[r].end;
+        const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
 #pragma omp simd reduction(+ : bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz, nx, ny, nz)
-        for (std::uint32_t j = b; j < e; ++j) {
-          const Real rx = X[0][j] - xi, ry = X[1][j] - yi; // r_ji = r_j - r_i
+        for (std::ptrdiff_t j = b; j < e; ++j) {
+          const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji = r_j - r_i
           Real r2 = rx * rx + ry * ry, rz = 0;
           if constexpr (D == 3) {
-            rz = X[D - 1][j] - zi;
+            rz = x2[j] - zi;
             r2 += rz * rz;
           }
-          const Real q = std::sqrt(r2) * inv_h;
+          const Real q = std::sqrt(r2) * inv_h_l;
           const Real t = Real(1) - Real(0.5) * q;
-          const Real fv = r2 < s2 ? f * t * t * t * mass[j] / rho[j] : Real(0); // F V_j
+          const Real fv = r2 < s2_l ? f_l * t * t * t * massj[j] / rhoj[j] : Real(0); // F V_j
           // grad_i W_ij V_j = -r_ji F V_j
           bxx -= fv * rx * rx;
           bxy -= fv * rx * ry;
           byy -= fv * ry * ry;
-          const Real dr = (rho[j] - ri) * fv;
+          const Real dr = (rhoj[j] - ri) * fv;
           gx -= dr * rx;
           gy -= dr * ry;
           nx += fv * rx;
@@ -320,6 +330,13 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+    // Loop constants as locals, so that the vectoriser sees them as invariant.
+    const Real s2_l = s2, f_l = f, inv_h_l = inv_h, eta2_l = eta2;
+    const Real *__restrict rhoj = rho, *__restrict pj = p, *__restrict massj = mass;
+    const Real *__restrict wfj_ = wf, *__restrict wvj = wv;
+    const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
+    const Real *__restrict u0 = U[0], *__restrict u1 = U[1], *__restrict u2 = U[D - 1];
+    const Real *__restrict g0 = G[0], *__restrict g1 = G[1], *__restrict g2 = G[D - 1];
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
         // Ghosts are fixed; buffer particles have frozen rates (Section 2.3).
@@ -336,36 +353,36 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
       const Real surf = treat && ps.surface[i] ? Real(1) : Real(0);
       Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
       for (int r = 0; r < nr; ++r) {
-        const std::uint32_t b = rows[r].begin, e = rows[r].end;
+        const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
 #pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz)
-        for (std::uint32_t j = b; j < e; ++j) {
-          const Real rx = X[0][j] - xi, ry = X[1][j] - yi; // r_ji
+        for (std::ptrdiff_t j = b; j < e; ++j) {
+          const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji
           Real r2 = rx * rx + ry * ry, rz = 0;
           if constexpr (D == 3) {
-            rz = X[D - 1][j] - zi;
+            rz = x2[j] - zi;
             r2 += rz * rz;
           }
-          const Real q = std::sqrt(r2) * inv_h;
+          const Real q = std::sqrt(r2) * inv_h_l;
           const Real t = Real(1) - Real(0.5) * q;
-          const Real fv = r2 < s2 ? f * t * t * t * mass[j] / rho[j] : Real(0); // F V_j
-          const Real wfj = wf[j];
+          const Real fv = r2 < s2_l ? f_l * t * t * t * massj[j] / rhoj[j] : Real(0); // F V_j
+          const Real wfj = wfj_[j];
           // Continuity: -rho_i sum (u_j - u_i) . grad_i W V_j; ghosts carry the wall velocity 0.
-          Real du = (U[0][j] * wfj - uxi) * rx + (U[1][j] * wfj - uyi) * ry;
+          Real du = (u0[j] * wfj - uxi) * rx + (u1[j] * wfj - uyi) * ry;
           // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
-          Real dv = (U[0][j] - uxi) * rx + (U[1][j] - uyi) * ry;
+          Real dv = (u0[j] - uxi) * rx + (u1[j] - uyi) * ry;
           // Density diffusion pi_ij (Eq. 4), between fluid particles.
-          Real gr = (gxi + G[0][j]) * rx + (gyi + G[1][j]) * ry;
+          Real gr = (gxi + g0[j]) * rx + (gyi + g1[j]) * ry;
           if constexpr (D == 3) {
-            du += (U[D - 1][j] * wfj - uzi) * rz;
-            dv += (U[D - 1][j] - uzi) * rz;
-            gr += (gzi + G[D - 1][j]) * rz;
+            du += (u2[j] * wfj - uzi) * rz;
+            dv += (u2[j] - uzi) * rz;
+            gr += (gzi + g2[j]) * rz;
           }
           cont += du * fv;
-          diff += (Real(2) * (rho[j] - ri) - gr) * fv * wfj;
+          diff += (Real(2) * (rhoj[j] - ri) - gr) * fv * wfj;
           // Pressure, Eq. 3 with the negative-pressure treatment of Eq. 6.
-          Real psum = pi_ + p[j];
+          Real psum = pi_ + pj[j];
           psum = (psum < Real(0) && surf * (Real(1) - wfj) > Real(0)) ? Real(0) : psum;
-          const Real visc = dv / (r2 + eta2) * wv[j];
+          const Real visc = dv / (r2 + eta2_l) * wvj[j];
           const Real kp = psum * fv, kv = visc * fv;
           px += kp * rx;
           py += kp * ry;

@@ -28,7 +28,7 @@ template <int D> class Monitors {
 public:
   Monitors(const Case &c, const fs::path &file, double t_resume, bool resume) : c_(c), file_(file) {
     std::ostringstream head;
-    head << "time";
+    head << "time,max_speed";
     if (c.front_position)
       head << ",front_x";
     for (auto &p : c.pressure_probes)
@@ -58,14 +58,20 @@ public:
     out_.precision(9);
   }
 
-  bool any() const {
-    return c_.front_position || !c_.pressure_probes.empty() || !c_.wave_gauges.empty();
-  }
+  // The largest fluid speed is always logged (a stability monitor); the rest on request.
+  bool any() const { return true; }
 
   void record(Solver<D> &s) {
     s.refresh();
     const auto &ps = s.particles();
-    out_ << s.time();
+    double u2max = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost)) continue;
+      double u2 = 0;
+      for (int d = 0; d < D; ++d) u2 += double(ps.vel[d][i]) * ps.vel[d][i];
+      u2max = std::max(u2max, u2);
+    }
+    out_ << s.time() << "," << std::sqrt(u2max);
     if (c_.front_position)
       out_ << "," << front_position<D>(ps);
     for (auto &p : c_.pressure_probes) {

@@ -1,0 +1,835 @@
+// The delta-SPH passes and the solver: eigenvalues of the renormalisation matrix, the
+// renormalised density gradient, free-surface detection, bitwise determinism (repeat, thread
+// count, restart from a snapshot, resume through run_case), conservation, the hydrostatic tank
+// and the negative-pressure treatment of Eq. 6.
+#include "sph/solver.hpp"
+
+#include <gtest/gtest.h>
+#include <omp.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <numbers>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "geom/box_scene.hpp"
+#include "sph/case.hpp"
+#include "sph/delta_sph.hpp"
+#include "sph/run.hpp"
+#include "sph/snapshot.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using sph::CellGrid;
+using sph::Kind;
+using sph::ParticleStore;
+using sph::Real;
+using sph::Solver;
+using sph::WendlandC2;
+
+// ---------------------------------------------------------------------------------------------
+// Helpers
+
+template <class T> bool bit_equal(const std::vector<T> &a, const std::vector<T> &b) {
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+}
+
+template <int D>
+void expect_bitwise_same(const ParticleStore<D> &a, const ParticleStore<D> &b,
+                         const std::string &what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  EXPECT_TRUE(bit_equal(a.id, b.id)) << what << ": id (order)";
+  for (int d = 0; d < D; ++d) {
+    EXPECT_TRUE(bit_equal(a.pos[d], b.pos[d])) << what << ": pos " << d;
+    EXPECT_TRUE(bit_equal(a.vel[d], b.vel[d])) << what << ": vel " << d;
+  }
+  EXPECT_TRUE(bit_equal(a.rho, b.rho)) << what << ": rho";
+  EXPECT_TRUE(bit_equal(a.p, b.p)) << what << ": p";
+  EXPECT_TRUE(bit_equal(a.mass, b.mass)) << what << ": mass";
+  EXPECT_TRUE(bit_equal(a.kind, b.kind)) << what << ": kind";
+}
+
+/// A 2D scene: tank, one fluid block, numerics.
+struct Scene {
+  std::string name = "scene";
+  double dx = 0.01;
+  double tank_x = 0.8, tank_z = 0.6;
+  double fx0 = 0, fz0 = 0, fx1 = 0.2, fz1 = 0.4; // fluid block
+  std::string gravity = "[0.0, -9.81]";
+  std::string fluid_extra = "expected_depth = 0.4\n";
+  std::string slip = "no-slip";
+  bool open_top = true;
+  std::string integrator = "rk4";
+  double t_end = 1.0;
+  double snapshot_interval = 0;
+  std::string numerics_extra;
+};
+
+std::string case_text(const Scene &s) {
+  std::ostringstream os;
+  os.precision(17);
+  os << "[scene]\nname = \"" << s.name << "\"\ndimension = 2\n"
+     << "[fluid]\ndensity = 1000.0\ngravity = " << s.gravity << "\n"
+     << s.fluid_extra << "[geometry]\ndx = " << s.dx << "\n"
+     << "[geometry.tank]\nmin = [0.0, 0.0]\nmax = [" << s.tank_x << ", " << s.tank_z << "]\n"
+     << "open_top = " << (s.open_top ? "true" : "false") << "\nslip = \"" << s.slip << "\"\n"
+     << "[[geometry.fluid]]\nmin = [" << s.fx0 << ", " << s.fz0 << "]\nmax = [" << s.fx1 << ", "
+     << s.fz1 << "]\n"
+     << "[numerics]\nintegrator = \"" << s.integrator << "\"\nt_end = " << s.t_end << "\n"
+     << s.numerics_extra;
+  if (s.snapshot_interval > 0)
+    os << "[output]\nsnapshot_interval = " << s.snapshot_interval << "\n";
+  return os.str();
+}
+
+sph::Case make_case(const Scene &s) {
+  return sph::parse_case(case_text(s), "test.toml");
+}
+
+/// The dam-break-like scene of the determinism tests: column 0.2 x 0.4 m, dx 0.01, tank 0.8 x 0.6.
+Scene dam_scene() {
+  return Scene{};
+}
+
+Solver<2> make_solver(const sph::Case &c) {
+  return Solver<2>(c, geom::fill_box_scene<2>(c, nullptr));
+}
+
+template <int D> void run_steps(Solver<D> &s, int n, double dt_max = 1e9) {
+  for (int k = 0; k < n; ++k)
+    s.advance(dt_max);
+}
+
+/// Restores the OpenMP thread count at scope exit.
+struct ThreadGuard {
+  int saved = omp_get_max_threads();
+  ~ThreadGuard() { omp_set_num_threads(saved); }
+};
+
+class TempDir {
+public:
+  TempDir() {
+    const auto *info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("sph_solver_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+  const fs::path &path() const { return dir_; }
+
+private:
+  fs::path dir_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// (a) Smallest eigenvalue of symmetric matrices
+
+TEST(Eigenvalue, Sym2KnownMatrices) {
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(2, 1, 2), 1.0, 1e-14);
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(4, 0, 1), 1.0, 1e-14);
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(1, 0, 4), 1.0, 1e-14);
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(3, 0, 3), 3.0, 1e-14);
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(1, 2, 1), -1.0, 1e-14);
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(0, 0, 0), 0.0, 1e-14);
+  // [[5, 2], [2, 2]]: eigenvalues 1 and 6.
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym2(5, 2, 2), 1.0, 1e-14);
+  // Rotated diag(0.3, 1.7).
+  for (double th : {0.0, 0.3, 1.0, 2.5}) {
+    const double c = std::cos(th), s = std::sin(th), l1 = 0.3, l2 = 1.7;
+    const double a = c * c * l1 + s * s * l2, b = c * s * (l1 - l2), d = s * s * l1 + c * c * l2;
+    EXPECT_NEAR(sph::smallest_eigenvalue_sym2(a, b, d), 0.3, 1e-13) << th;
+  }
+}
+
+/// Q diag(l) Q^T for the rotation about axis u by angle th; returns (xx, xy, xz, yy, yz, zz).
+std::array<double, 6> rotated(std::array<double, 3> l, std::array<double, 3> u, double th) {
+  const double n = std::sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+  for (auto &v : u)
+    v /= n;
+  const double c = std::cos(th), s = std::sin(th), t = 1 - c;
+  const double q[3][3] = {
+      {c + u[0] * u[0] * t, u[0] * u[1] * t - u[2] * s, u[0] * u[2] * t + u[1] * s},
+      {u[1] * u[0] * t + u[2] * s, c + u[1] * u[1] * t, u[1] * u[2] * t - u[0] * s},
+      {u[2] * u[0] * t - u[1] * s, u[2] * u[1] * t + u[0] * s, c + u[2] * u[2] * t}};
+  double m[3][3] = {};
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      for (int k = 0; k < 3; ++k)
+        m[i][j] += q[i][k] * l[k] * q[j][k];
+  return {m[0][0], m[0][1], m[0][2], m[1][1], m[1][2], m[2][2]};
+}
+
+TEST(Eigenvalue, Sym3KnownMatrices) {
+  // Diagonal (the off-diagonal shortcut).
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({3, 0, 0, 1, 0, 2}), 1.0, 1e-14);
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({0.5, 0, 0, 0.5, 0, 0.5}), 0.5, 1e-14);
+  // Tridiagonal [[2,-1,0],[-1,2,-1],[0,-1,2]]: 2 - sqrt 2, 2, 2 + sqrt 2.
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({2, -1, 0, 2, -1, 2}), 2 - std::sqrt(2.0), 1e-12);
+  // [[1,1,1],[1,1,1],[1,1,1]]: 0, 0, 3.
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({1, 1, 1, 1, 1, 1}), 0.0, 1e-12);
+  // [[2,1,1],[1,2,1],[1,1,2]]: 1, 1, 4 (repeated smallest).
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({2, 1, 1, 2, 1, 2}), 1.0, 1e-12);
+  // Indefinite: [[0,2,0],[2,0,0],[0,0,1]]: -2, 1, 2.
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({0, 2, 0, 0, 0, 1}), -2.0, 1e-12);
+  // Rotated spectra, including nearly degenerate ones as seen in the renormalisation matrix.
+  const std::array<std::array<double, 3>, 5> spectra = {
+      {{0.2, 1.0, 1.1}, {1.0, 1.0, 1.0}, {0.999, 1.0, 1.001}, {0.5, 0.5, 1.0}, {1.0, 0.7, 0.7}}};
+  for (const auto &l : spectra)
+    for (double th : {0.1, 0.7, 2.0}) {
+      const auto m = rotated(l, {1.0, 2.0, -0.5}, th);
+      EXPECT_NEAR(sph::smallest_eigenvalue_sym3(m), *std::min_element(l.begin(), l.end()), 1e-9)
+          << l[0] << " " << l[1] << " " << l[2] << " th " << th;
+    }
+  // Consistency with the 2D formula for a block-diagonal matrix.
+  EXPECT_NEAR(sph::smallest_eigenvalue_sym3({5, 2, 0, 2, 0, 7}),
+              sph::smallest_eigenvalue_sym2(5, 2, 2), 1e-12);
+}
+
+// ---------------------------------------------------------------------------------------------
+// (b) Renormalised density gradient and lambda on a lattice block (no solids: all faces free)
+
+template <int D> struct LatticeBlock {
+  ParticleStore<D> ps;
+  CellGrid<D> grid;
+  WendlandC2<D> kernel;
+  int n;
+  double dx;
+
+  LatticeBlock(int n_, double dx_, double h_over_dx, std::array<double, 3> grad_coef)
+      : kernel(h_over_dx * dx_), n(n_), dx(dx_) {
+    const double rho0 = 1000;
+    std::array<int, 3> k{0, 0, 0};
+    const int nz = D == 3 ? n : 1;
+    for (k[2] = 0; k[2] < nz; ++k[2])
+      for (k[1] = 0; k[1] < n; ++k[1])
+        for (k[0] = 0; k[0] < n; ++k[0]) {
+          std::array<Real, D> x;
+          double lin = 1;
+          for (int d = 0; d < D; ++d) {
+            x[d] = Real((k[d] + 0.5) * dx);
+            lin += grad_coef[d] * double(x[d]);
+          }
+          const Real rho = Real(rho0 * lin);
+          ps.add(x, Kind::fluid, rho, 0, Real(double(rho) * std::pow(dx, D)));
+        }
+    sph::WorkLayout l;
+    l.free_surface = true;
+    ps.set_layout(l);
+    std::array<double, D> lo, hi;
+    lo.fill(-2 * kernel.support);
+    hi.fill(n * dx + 2 * kernel.support);
+    grid.setup(lo, hi, kernel.support);
+    grid.sort(ps);
+  }
+  /// Distance of particle i from the block's faces (and from the top face only).
+  double depth(std::size_t i) const {
+    double d = 1e9;
+    for (int a = 0; a < D; ++a)
+      d = std::min({d, double(ps.pos[a][i]), n * dx - double(ps.pos[a][i])});
+    return d;
+  }
+  double below_top(std::size_t i) const { return n * dx - double(ps.pos[D - 1][i]); }
+  double side_depth(std::size_t i) const {
+    double d = 1e9;
+    for (int a = 0; a < D - 1; ++a)
+      d = std::min({d, double(ps.pos[a][i]), n * dx - double(ps.pos[a][i])});
+    return d;
+  }
+};
+
+template <int D> void check_density_gradient(int n, double h_over_dx, std::array<double, 3> gc) {
+  const double dx = 0.01, rho0 = 1000;
+  LatticeBlock<D> b(n, dx, h_over_dx, gc);
+  sph::density_gradient(b.ps, b.grid, b.kernel, true);
+  const double support = b.kernel.support;
+  double gnorm = 0;
+  for (int d = 0; d < D; ++d)
+    gnorm += rho0 * gc[d] * rho0 * gc[d];
+  gnorm = std::sqrt(gnorm);
+  std::size_t interior = 0, top = 0;
+  double worst_rel = 0, min_lam = 1e9, max_lam = -1e9, max_top_lam = -1e9;
+  for (std::size_t i = 0; i < b.ps.size(); ++i) {
+    if (b.depth(i) > support) {
+      ++interior;
+      for (int d = 0; d < D; ++d) {
+        const double err = std::abs(double(b.ps.grad_rho[d][i]) - rho0 * gc[d]) / gnorm;
+        worst_rel = std::max(worst_rel, err);
+      }
+      min_lam = std::min(min_lam, double(b.ps.lambda[i]));
+      max_lam = std::max(max_lam, double(b.ps.lambda[i]));
+    }
+    if (b.below_top(i) < dx && b.side_depth(i) > support) {
+      ++top;
+      max_top_lam = std::max(max_top_lam, double(b.ps.lambda[i]));
+      // The normal -sum grad W V points out of the fluid, here up.
+      EXPECT_GT(b.ps.normal[D - 1][i], 0.0f);
+      for (int d = 0; d < D - 1; ++d)
+        EXPECT_LT(std::abs(b.ps.normal[d][i]), 1e-3f * b.ps.normal[D - 1][i]);
+    }
+  }
+  ASSERT_GT(interior, 10u);
+  ASSERT_GT(top, 3u);
+  EXPECT_LT(worst_rel, 1e-3) << D << "D, h/dx " << h_over_dx;
+  // Lattice values: 0.974 (2D) / 0.979 (3D) at h/dx = 1.3, 0.997 / 1.0006 at 1.5, 0.999 at 2.
+  EXPECT_GT(min_lam, 0.97) << D << "D, h/dx " << h_over_dx;
+  EXPECT_LT(max_lam, 1.01) << D << "D, h/dx " << h_over_dx;
+  EXPECT_LT(max_top_lam, 0.75) << D << "D, h/dx " << h_over_dx;
+}
+
+TEST(DensityGradient, LinearField2D) {
+  check_density_gradient<2>(30, 2.0, {0.01, 0, 0});
+  check_density_gradient<2>(30, 1.3, {0.01, 0, 0});
+  check_density_gradient<2>(30, 1.5, {0.01, -0.02, 0});
+}
+
+TEST(DensityGradient, LinearField3D) {
+  check_density_gradient<3>(14, 1.5, {0.01, 0, 0});
+  check_density_gradient<3>(14, 1.3, {0.01, 0.02, -0.005});
+}
+
+// Ghosts do not get a gradient; a constant field has none.
+TEST(DensityGradient, ConstantFieldAndGhosts) {
+  LatticeBlock<2> b(20, 0.01, 2.0, {0, 0, 0});
+  for (std::size_t i = 0; i < b.ps.size(); i += 7)
+    b.ps.kind[i] = static_cast<std::uint8_t>(Kind::ghost);
+  sph::density_gradient(b.ps, b.grid, b.kernel, false);
+  for (std::size_t i = 0; i < b.ps.size(); ++i) {
+    EXPECT_EQ(b.ps.grad_rho[0][i], 0.0f);
+    EXPECT_EQ(b.ps.grad_rho[1][i], 0.0f);
+    if (b.ps.kind_of(i) == Kind::ghost) {
+      EXPECT_EQ(b.ps.lambda[i], 1.0f);
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// (c) Free-surface detection on a resting block in a tank
+
+Scene resting_scene() {
+  Scene s;
+  s.dx = 0.02;
+  s.fx1 = 0.8;
+  s.fz1 = 0.3;
+  s.fluid_extra = "expected_depth = 0.3\n";
+  s.slip = "free-slip";
+  return s;
+}
+
+TEST(FreeSurface, TopLayerOfRestingBlock) {
+  const Scene s = resting_scene();
+  const sph::Case c = make_case(s);
+  ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  sph::WorkLayout l;
+  l.free_surface = true;
+  ps.set_layout(l);
+  const WendlandC2<2> k(c.h_over_dx * c.dx);
+  CellGrid<2> grid;
+  grid.setup({-0.2, -0.2}, {1.0, 0.8}, k.support);
+  grid.sort(ps);
+  sph::density_gradient(ps, grid, k, true);
+  sph::free_surface(ps, grid, k);
+  const double top = s.fz1 - s.dx / 2;
+  std::size_t top_count = 0, deep_count = 0, low_lambda_deep = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const double x = ps.pos[0][i], z = ps.pos[1][i];
+    if (ps.kind_of(i) != Kind::fluid) {
+      EXPECT_EQ(ps.surface[i], 0) << "ghost flagged at " << x << ", " << z;
+      continue;
+    }
+    const bool away_from_walls = x > k.support && x < s.tank_x - k.support;
+    if (std::abs(z - top) < 0.25 * s.dx && away_from_walls) {
+      EXPECT_EQ(ps.surface[i], 1) << "top layer not flagged at x = " << x;
+      EXPECT_LT(ps.lambda[i], sph::lambda_interior);
+      ++top_count;
+    }
+    if (z < top - 2.75 * s.dx) {
+      EXPECT_EQ(ps.surface[i], 0) << "flagged " << (top - z) / s.dx << " layers down at " << x
+                                  << ", " << z << " (lambda " << ps.lambda[i] << ")";
+      ++deep_count;
+      // Near the walls and the floor, the ghosts complete the support: lambda stays interior.
+      low_lambda_deep += ps.lambda[i] < sph::lambda_interior;
+    }
+  }
+  EXPECT_EQ(top_count, 40u - 2u * 4u);
+  EXPECT_EQ(deep_count, 40u * 12u);
+  EXPECT_EQ(low_lambda_deep, 0u);
+}
+
+// The solver switches the detection on for a scene with solids and Eq. 6, and its flags after a
+// step mark the top layer.
+TEST(FreeSurface, SolverUsesDetection) {
+  Scene s = resting_scene();
+  const sph::Case c = make_case(s);
+  Solver<2> solver = make_solver(c);
+  EXPECT_TRUE(solver.features().ghosts);
+  EXPECT_TRUE(solver.features().free_surface);
+  EXPECT_TRUE(solver.physics().negative_pressure_treatment);
+  solver.advance(1e9);
+  const auto &ps = solver.particles();
+  ASSERT_EQ(ps.surface.size(), ps.size());
+  std::size_t top = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const double x = ps.pos[0][i], z = ps.pos[1][i];
+    if (ps.kind_of(i) == Kind::fluid && z > s.fz1 - s.dx && x > 0.1 && x < 0.7) {
+      EXPECT_EQ(ps.surface[i], 1) << x << ", " << z;
+      ++top;
+    }
+    if (z < s.fz1 - 3.5 * s.dx) {
+      EXPECT_EQ(ps.surface[i], 0) << x << ", " << z;
+    }
+  }
+  EXPECT_GT(top, 20u);
+
+  // Without Eq. 6 the field is not even allocated.
+  s.numerics_extra = "negative_pressure_treatment = false\n";
+  const sph::Case c2 = make_case(s);
+  Solver<2> plain = make_solver(c2);
+  EXPECT_FALSE(plain.features().free_surface);
+  EXPECT_TRUE(plain.particles().surface.empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// (d) Determinism: repeat runs and thread counts give bitwise identical states
+
+constexpr int determinism_steps = 150;
+
+ParticleStore<2> dam_run(int threads) {
+  ThreadGuard guard;
+  if (threads > 0)
+    omp_set_num_threads(threads);
+  const sph::Case c = make_case(dam_scene());
+  Solver<2> s = make_solver(c);
+  run_steps(s, determinism_steps);
+  EXPECT_EQ(s.step(), determinism_steps);
+  return s.particles();
+}
+
+TEST(Determinism, RepeatAndThreadCounts2D) {
+  const ParticleStore<2> a = dam_run(0);
+  // The run is not trivial: the column has collapsed noticeably.
+  double front = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    if (a.kind_of(i) == Kind::fluid)
+      front = std::max(front, double(a.pos[0][i]));
+  EXPECT_GT(front, 0.25);
+  expect_bitwise_same(a, dam_run(0), "repeat");
+  expect_bitwise_same(a, dam_run(1), "1 thread");
+  expect_bitwise_same(a, dam_run(2), "2 threads");
+}
+
+TEST(Determinism, ThreadCounts3D) {
+  const std::string text = R"([scene]
+name = "dam3"
+dimension = 3
+[fluid]
+gravity = [0.0, 0.0, -9.81]
+expected_depth = 0.2
+[geometry]
+dx = 0.02
+[geometry.tank]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.12, 0.3]
+slip = "no-slip"
+[[geometry.fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.12, 0.12, 0.2]
+[numerics]
+h_over_dx = 1.3
+integrator = "symplectic"
+t_end = 1.0
+)";
+  const sph::Case c = sph::parse_case(text, "test.toml");
+  auto run = [&](int threads) {
+    ThreadGuard guard;
+    omp_set_num_threads(threads);
+    Solver<3> s(c, geom::fill_box_scene<3>(c, nullptr));
+    run_steps(s, 40);
+    return s.particles();
+  };
+  const ParticleStore<3> a = run(1);
+  expect_bitwise_same(a, run(2), "3D, 2 threads");
+}
+
+// ---------------------------------------------------------------------------------------------
+// (e) Conservation
+
+std::vector<Real> by_id(const ParticleStore<2> &ps, const std::vector<Real> &f) {
+  std::vector<Real> out(ps.size());
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    out[ps.id[i]] = f[i];
+  return out;
+}
+
+TEST(Conservation, MassAndParticleCount) {
+  const sph::Case c = make_case(dam_scene());
+  Solver<2> s = make_solver(c);
+  const std::size_t n0 = s.particles().size(), nf0 = s.fluid_count();
+  const std::vector<Real> m0 = by_id(s.particles(), s.particles().mass);
+  double total0 = 0;
+  for (Real m : m0)
+    total0 += m;
+  run_steps(s, 60);
+  EXPECT_EQ(s.particles().size(), n0);
+  EXPECT_EQ(s.fluid_count(), nf0);
+  const std::vector<Real> m1 = by_id(s.particles(), s.particles().mass);
+  EXPECT_TRUE(bit_equal(m0, m1));
+  double total1 = 0;
+  for (Real m : m1)
+    total1 += m;
+  EXPECT_EQ(total0, total1);
+}
+
+/// A gravity-free blob at rest density with a swirling, expanding velocity field.
+Scene blob_scene(double fx0, double fz0) {
+  Scene s;
+  s.dx = 0.01;
+  s.tank_x = 0.6;
+  s.tank_z = 0.6;
+  s.fx0 = fx0;
+  s.fz0 = fz0;
+  s.fx1 = fx0 + 0.2;
+  s.fz1 = fz0 + 0.2;
+  s.gravity = "[0.0, 0.0]";
+  s.fluid_extra = "expected_velocity = 1.0\n";
+  s.open_top = false;
+  s.integrator = "symplectic";
+  return s;
+}
+
+void stir(ParticleStore<2> &ps, double cx, double cz, double u_drift) {
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind_of(i) != Kind::fluid)
+      continue;
+    const double x = ps.pos[0][i] - cx, z = ps.pos[1][i] - cz;
+    ps.vel[0][i] = Real(u_drift - 2.0 * z + 0.5 * x + 0.3 * std::sin(40 * z));
+    ps.vel[1][i] = Real(2.0 * x + 0.5 * z + 0.2 * std::cos(30 * x));
+  }
+}
+
+struct Momentum {
+  double px = 0, pz = 0, abs = 0; // fluid momentum, and sum of m |u|
+};
+
+Momentum fluid_momentum(const ParticleStore<2> &ps) {
+  Momentum m;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.kind_of(i) == Kind::fluid) {
+      m.px += double(ps.mass[i]) * ps.vel[0][i];
+      m.pz += double(ps.mass[i]) * ps.vel[1][i];
+      m.abs += double(ps.mass[i]) * std::hypot(double(ps.vel[0][i]), double(ps.vel[1][i]));
+    }
+  return m;
+}
+
+TEST(Conservation, MomentumOfFreeBlob) {
+  const sph::Case c = make_case(blob_scene(0.2, 0.2));
+  ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  stir(ps, 0.3, 0.3, 0.1);
+  Solver<2> s(c, std::move(ps));
+  s.refresh();
+  const Momentum m0 = fluid_momentum(s.particles());
+  ASSERT_GT(m0.abs, 1.0);
+  // One step: the symplectic corrector sets u = u0 + dt a*, so the momentum change equals
+  // sum m a* dt, and the pair forces between fluid particles cancel (no ghost is within reach).
+  std::vector<Real> u0x = by_id(s.particles(), s.particles().vel[0]);
+  std::vector<Real> u0z = by_id(s.particles(), s.particles().vel[1]);
+  const double dt = s.advance(1e9);
+  const auto &p = s.particles();
+  double dpx = 0, dpz = 0, fx = 0, fz = 0, fabs_sum = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.kind_of(i) != Kind::fluid)
+      continue;
+    const double m = p.mass[i];
+    dpx += m * (double(p.vel[0][i]) - u0x[p.id[i]]);
+    dpz += m * (double(p.vel[1][i]) - u0z[p.id[i]]);
+    fx += m * p.acc[0][i] * dt;
+    fz += m * p.acc[1][i] * dt;
+    fabs_sum += m * std::hypot(double(p.acc[0][i]), double(p.acc[1][i])) * dt;
+  }
+  ASSERT_GT(fabs_sum, 0.0);
+  const double roundoff = 1e-6 * m0.abs; // float round-off of u0 + dt a per particle
+  EXPECT_NEAR(dpx, fx, roundoff);
+  EXPECT_NEAR(dpz, fz, roundoff);
+  // Internal forces cancel: the net force is round-off compared with the sum of |forces|.
+  EXPECT_LT(std::abs(fx), 1e-4 * fabs_sum);
+  EXPECT_LT(std::abs(fz), 1e-4 * fabs_sum);
+  // Over many steps the total momentum stays put (the blob does not reach the walls).
+  run_steps(s, 40);
+  const Momentum m1 = fluid_momentum(s.particles());
+  EXPECT_NEAR(m1.px, m0.px, 1e-4 * m0.abs);
+  EXPECT_NEAR(m1.pz, m0.pz, 1e-4 * m0.abs);
+  EXPECT_GT(s.time(), 0.0);
+}
+
+// A blob thrown against the left wall: the wall pushes back (x-momentum grows towards +x),
+// and the per-step momentum change still equals sum m a dt.
+TEST(Conservation, WallPushesBack) {
+  const sph::Case c = make_case(blob_scene(0.0, 0.2));
+  ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.kind_of(i) == Kind::fluid)
+      ps.vel[0][i] = -0.5f;
+  Solver<2> s(c, std::move(ps));
+  s.refresh();
+  const Momentum m0 = fluid_momentum(s.particles());
+  EXPECT_LT(m0.px, 0.0);
+  double sum_fx = 0;
+  for (int k = 0; k < 30; ++k) {
+    std::vector<Real> u0x = by_id(s.particles(), s.particles().vel[0]);
+    const double dt = s.advance(1e9);
+    const auto &p = s.particles();
+    double dpx = 0, fx = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (p.kind_of(i) == Kind::fluid) {
+        dpx += double(p.mass[i]) * (double(p.vel[0][i]) - u0x[p.id[i]]);
+        fx += double(p.mass[i]) * p.acc[0][i] * dt;
+      }
+    EXPECT_NEAR(dpx, fx, 1e-6 * m0.abs + 1e-4 * std::abs(fx)) << "step " << k;
+    sum_fx += fx;
+  }
+  EXPECT_GT(sum_fx, 0.0);
+  const Momentum m1 = fluid_momentum(s.particles());
+  EXPECT_GT(m1.px, m0.px + 0.05 * std::abs(m0.px));
+  EXPECT_NEAR(m1.px - m0.px, sum_fx, 1e-6 * m0.abs * 30 + 1e-3 * sum_fx);
+}
+
+// ---------------------------------------------------------------------------------------------
+// (f) Restart from a snapshot, and resume through run_case
+
+TEST(Restart, SnapshotRoundTripContinuesBitwise) {
+  TempDir tmp;
+  const sph::Case c = make_case(dam_scene());
+  Solver<2> a = make_solver(c);
+  run_steps(a, 40);
+  const fs::path file = tmp.path() / "mid.h5";
+  sph::SnapshotMeta meta;
+  meta.time = a.time();
+  meta.step = a.step();
+  meta.dx = c.dx;
+  meta.h = a.physics().h;
+  meta.c0 = a.physics().c0;
+  meta.rho0 = c.density;
+  meta.case_text = c.source_text;
+  meta.case_name = c.name;
+  sph::write_snapshot(file, a.particles(), meta);
+
+  ParticleStore<2> back;
+  sph::SnapshotMeta mback;
+  sph::read_snapshot(file, back, mback);
+  EXPECT_EQ(mback.step, 40);
+  EXPECT_EQ(mback.time, a.time());
+  Solver<2> b(c, std::move(back), mback.time, mback.step);
+  EXPECT_EQ(b.time(), a.time());
+  expect_bitwise_same(a.particles(), b.particles(), "after read");
+  for (int k = 0; k < 40; ++k) {
+    const double dta = a.advance(2e-3), dtb = b.advance(2e-3);
+    ASSERT_EQ(dta, dtb) << "step " << k;
+  }
+  EXPECT_EQ(a.step(), 80);
+  EXPECT_EQ(b.step(), 80);
+  EXPECT_EQ(a.time(), b.time());
+  expect_bitwise_same(a.particles(), b.particles(), "restarted");
+}
+
+TEST(Restart, RunCaseResumeMatchesOneGo) {
+  TempDir tmp;
+  Scene s = dam_scene();
+  s.t_end = 0.06;
+  s.snapshot_interval = 0.03;
+  const sph::Case full = make_case(s);
+  s.t_end = 0.03;
+  const sph::Case half = make_case(s);
+
+  // Initial particles as kcs-prep would write them.
+  const fs::path init = tmp.path() / "particles.h5";
+  {
+    geom::FillReport rep;
+    const ParticleStore<2> ps = geom::fill_box_scene<2>(full, &rep);
+    sph::SnapshotMeta m;
+    m.dx = full.dx;
+    m.h = rep.h;
+    m.c0 = rep.c0;
+    m.rho0 = full.density;
+    m.case_text = full.source_text;
+    m.case_name = full.name;
+    sph::write_snapshot(init, ps, m);
+  }
+
+  sph::RunOptions one;
+  one.out_dir = tmp.path() / "one";
+  one.input = init;
+  const sph::RunResult r1 = sph::run_case(full, one);
+  EXPECT_GE(r1.t, 0.06 - 1e-12);
+
+  sph::RunOptions first;
+  first.out_dir = tmp.path() / "two";
+  first.input = init;
+  const sph::RunResult r2a = sph::run_case(half, first);
+  EXPECT_NEAR(r2a.t, 0.03, 1e-12);
+  sph::RunOptions second;
+  second.out_dir = first.out_dir;
+  second.input = first.out_dir / sph::snapshot_name(1);
+  second.resume = true;
+  const sph::RunResult r2b = sph::run_case(full, second);
+  EXPECT_EQ(r2a.steps + r2b.steps, r1.steps);
+
+  for (int k : {1, 2}) {
+    ParticleStore<2> pa, pb;
+    sph::SnapshotMeta ma, mb;
+    sph::read_snapshot(one.out_dir / sph::snapshot_name(k), pa, ma);
+    sph::read_snapshot(first.out_dir / sph::snapshot_name(k), pb, mb);
+    EXPECT_EQ(ma.time, mb.time) << "snapshot " << k;
+    EXPECT_EQ(ma.step, mb.step) << "snapshot " << k;
+    expect_bitwise_same(pa, pb, "snapshot " + std::to_string(k));
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// (g) Hydrostatic tank
+
+TEST(Hydrostatic, StillWaterTank2D) {
+  Scene s;
+  s.name = "still_water_coarse";
+  s.dx = 0.02;
+  s.tank_x = 0.8;
+  s.tank_z = 0.6;
+  s.fx1 = 0.8;
+  s.fz1 = 0.4;
+  s.fluid_extra = "expected_velocity = 0.0\nexpected_depth = 0.4\n";
+  s.slip = "free-slip";
+  s.numerics_extra = "h_over_dx = 2.0\n";
+  s.t_end = 0.5;
+  const sph::Case c = make_case(s);
+  Solver<2> solver = make_solver(c);
+  while (solver.time() < c.t_end - 1e-12)
+    solver.advance(c.t_end - solver.time());
+  EXPECT_NEAR(solver.time(), 0.5, 1e-12);
+  solver.refresh();
+  const auto &ps = solver.particles();
+  const double g = 9.81, H = 0.4, rho0 = 1000;
+  double num = 0, den = 0, umax = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind_of(i) != Kind::fluid)
+      continue;
+    const double pe = rho0 * g * (H - ps.pos[1][i]);
+    num += (ps.p[i] - pe) * (ps.p[i] - pe);
+    den += pe * pe;
+    umax = std::max(umax, std::hypot(double(ps.vel[0][i]), double(ps.vel[1][i])));
+  }
+  const double l2 = std::sqrt(num / den);
+  EXPECT_LT(l2, 0.03) << "relative L2 error of the pressure";
+  EXPECT_LT(umax, 0.05 * std::sqrt(g * H)) << "max speed";
+  EXPECT_EQ(solver.fluid_count(), 40u * 20u);
+}
+
+// ---------------------------------------------------------------------------------------------
+// (h) Negative-pressure treatment (Eq. 6) between free-surface fluid and ghosts
+
+struct WallConfig {
+  ParticleStore<2> ps;
+  CellGrid<2> grid;
+  WendlandC2<2> kernel{0.013};
+  sph::Physics phy;
+  std::size_t i = 0, k = 0; // the surface particle and its fluid neighbour (after sorting)
+
+  // A wall of ghosts below z = 0; fluid particle i just above it; optional fluid neighbour.
+  WallConfig(Real p_fluid, Real p_ghost, bool with_neighbour) {
+    const double dx = 0.01, rho0 = 1000, m = rho0 * dx * dx;
+    for (int row = 0; row < 3; ++row)
+      for (int col = -5; col <= 5; ++col)
+        ps.add({Real((col + 0.1) * dx), Real(-(row + 0.5) * dx)}, Kind::ghost, Real(rho0), p_ghost,
+               Real(m), 1);
+    ps.add({Real(0.1 * dx), Real(0.5 * dx)}, Kind::fluid, Real(rho0), p_fluid, Real(m));
+    if (with_neighbour)
+      ps.add({Real(1.1 * dx), Real(0.5 * dx)}, Kind::fluid, Real(rho0), p_fluid, Real(m));
+    sph::WorkLayout l;
+    l.free_surface = true;
+    ps.set_layout(l);
+    grid.setup({-0.1, -0.1}, {0.1, 0.1}, kernel.support);
+    grid.sort(ps);
+    sph::pair_weights(ps, std::vector<bool>(256, false));
+    for (std::size_t j = 0; j < ps.size(); ++j) {
+      if (ps.kind_of(j) != Kind::fluid)
+        continue;
+      if (ps.pos[0][j] < Real(0.5 * dx))
+        i = j;
+      else
+        k = j;
+    }
+    phy.rho0 = rho0;
+    phy.c0 = 10;
+    phy.h = kernel.h;
+    phy.dx = dx;
+    phy.delta = 0;
+    phy.alpha = 0;
+  }
+  std::array<Real, 2> acc(bool treatment, bool surface_i, std::size_t who) {
+    phy.negative_pressure_treatment = treatment;
+    std::fill(ps.surface.begin(), ps.surface.end(), std::uint8_t(0));
+    ps.surface[i] = surface_i;
+    ps.surface[k] = surface_i;
+    sph::continuity_momentum(ps, grid, kernel, phy);
+    return {ps.acc[0][who], ps.acc[1][who]};
+  }
+};
+
+TEST(NegativePressure, GhostsDoNotAttractSurfaceParticle) {
+  WallConfig w(-500, -500, false);
+  ASSERT_EQ(w.ps.kind_of(w.i), Kind::fluid);
+  // Off: p_i + p_j < 0 pulls the particle towards the wall (down).
+  const auto off = w.acc(false, true, w.i);
+  EXPECT_LT(off[1], 0.0f);
+  // On, at the free surface: the ghost pairs are cut, nothing pulls it down.
+  const auto on = w.acc(true, true, w.i);
+  EXPECT_GE(on[1], 0.0f);
+  EXPECT_EQ(on[1], 0.0f); // the only neighbours are ghosts
+  EXPECT_EQ(on[0], 0.0f);
+  // On, but not a free-surface particle: Eq. 6 does not apply.
+  const auto interior = w.acc(true, false, w.i);
+  EXPECT_EQ(interior[1], off[1]);
+}
+
+TEST(NegativePressure, RepulsionUnchanged) {
+  // p_i + p_j > 0: the wall pushes the particle away (up), with or without the treatment.
+  WallConfig w(300, 500, false);
+  const auto off = w.acc(false, true, w.i);
+  const auto on = w.acc(true, true, w.i);
+  EXPECT_GT(off[1], 0.0f);
+  EXPECT_EQ(on[0], off[0]);
+  EXPECT_EQ(on[1], off[1]);
+  // Mixed signs with a negative sum still attract without the treatment and not with it.
+  WallConfig m(-800, 300, false);
+  EXPECT_LT(m.acc(false, true, m.i)[1], 0.0f);
+  EXPECT_EQ(m.acc(true, true, m.i)[1], 0.0f);
+}
+
+TEST(NegativePressure, FluidPairsKeepTension) {
+  // Two surface particles side by side with negative pressure: they still attract each other
+  // (Eq. 6 only acts on fluid-ghost pairs), while the wall no longer pulls them down.
+  WallConfig w(-500, -500, true);
+  ASSERT_NE(w.i, w.k);
+  const auto off = w.acc(false, true, w.i);
+  const auto on = w.acc(true, true, w.i);
+  EXPECT_GT(off[0], 0.0f); // towards k (+x)
+  EXPECT_GT(on[0], 0.0f);
+  EXPECT_LT(off[1], 0.0f);
+  EXPECT_EQ(on[1], 0.0f);
+  const auto on_k = w.acc(true, true, w.k);
+  EXPECT_LT(on_k[0], 0.0f); // towards i (-x)
+  EXPECT_EQ(on_k[1], 0.0f);
+  // Action and reaction between the two fluid particles (equal masses and densities).
+  EXPECT_NEAR(on[0], -on_k[0], 1e-5f * std::abs(on[0]));
+}
+
+} // namespace

@@ -1,0 +1,306 @@
+#include "scenes.hpp"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <stdexcept>
+
+#include "geom/box_scene.hpp"
+#include "post/series.hpp"
+#include "sph/run.hpp"
+#include "sph/snapshot.hpp"
+
+namespace verify {
+
+namespace fs = std::filesystem;
+
+#ifndef SPH_SOURCE_DIR
+#define SPH_SOURCE_DIR "."
+#endif
+
+fs::path source_dir() { return SPH_SOURCE_DIR; }
+fs::path data_dir() { return source_dir() / ".." / "shared" / "data"; }
+
+std::string Variant::name() const {
+  std::ostringstream os;
+  os << (integrator == sph::Integrator::rk4 ? "rk4" : "symplectic") << "_h" << h_over_dx;
+  return os.str();
+}
+
+std::vector<std::pair<std::string, std::vector<std::string>>> read_csv(const fs::path &file) {
+  std::ifstream in(file);
+  if (!in) throw std::runtime_error("cannot read " + file.string());
+  std::vector<std::pair<std::string, std::vector<std::string>>> cols;
+  std::string line;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    std::stringstream ss(line);
+    std::string cell;
+    std::size_t k = 0;
+    while (std::getline(ss, cell, ',')) {
+      if (header)
+        cols.push_back({cell, {}});
+      else if (k < cols.size())
+        cols[k].second.push_back(cell);
+      ++k;
+    }
+    header = false;
+  }
+  return cols;
+}
+
+namespace {
+
+std::vector<double> column(const std::vector<std::pair<std::string, std::vector<std::string>>> &t,
+                           const std::string &name) {
+  for (auto &[n, v] : t)
+    if (n == name) {
+      std::vector<double> out;
+      for (auto &s : v) out.push_back(std::stod(s));
+      return out;
+    }
+  throw std::runtime_error("no column " + name);
+}
+
+/// Linear interpolation of (x, y) at xq (x increasing).
+double interp(const std::vector<double> &x, const std::vector<double> &y, double xq) {
+  if (xq <= x.front()) return y.front();
+  if (xq >= x.back()) return y.back();
+  const auto it = std::upper_bound(x.begin(), x.end(), xq);
+  const std::size_t k = static_cast<std::size_t>(it - x.begin());
+  const double w = (xq - x[k - 1]) / (x[k] - x[k - 1]);
+  return y[k - 1] + w * (y[k] - y[k - 1]);
+}
+
+struct Ran {
+  sph::Case c;
+  fs::path dir;
+  sph::RunResult run;
+  double wall_s = 0;
+};
+
+/// Loads cases/<name>/case.toml, applies resolution and variant, fills it, runs it in `dir`.
+Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::path &work,
+              const std::string &tag) {
+  Ran r;
+  r.c = sph::read_case(source_dir() / "cases" / name / "case.toml");
+  r.c.dx = dx;
+  r.c.h_over_dx = v.h_over_dx;
+  r.c.integrator = v.integrator;
+  r.c.cfl = 0;
+  r.dir = work / (name + "_" + tag + "_" + v.name());
+  fs::remove_all(r.dir);
+  fs::create_directories(r.dir);
+  if (v.threads > 0) omp_set_num_threads(v.threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  sph::SnapshotMeta meta;
+  meta.dx = r.c.dx;
+  meta.h = r.c.h_over_dx * r.c.dx;
+  meta.c0 = sph::sound_speed(r.c);
+  meta.rho0 = r.c.density;
+  meta.dimension = r.c.dimension;
+  meta.case_name = r.c.name;
+  if (r.c.dimension == 2)
+    sph::write_snapshot(r.dir / "particles.h5", geom::fill_box_scene<2>(r.c, nullptr), meta);
+  else
+    sph::write_snapshot(r.dir / "particles.h5", geom::fill_box_scene<3>(r.c, nullptr), meta);
+  sph::RunOptions opt;
+  opt.out_dir = r.dir;
+  opt.input = r.dir / "particles.h5";
+  r.run = sph::run_case(r.c, opt);
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+std::string tag(int n) {
+  std::string t = "n";
+  t += std::to_string(n);
+  return t;
+}
+
+Result base(const std::string &scene, const Ran &r, int n, const Variant &v) {
+  Result res;
+  res.scene = scene;
+  res.variant = v.name();
+  res.dx = r.c.dx;
+  res.resolution = n;
+  res.particles = r.run.particles;
+  res.steps = r.run.steps;
+  res.wall_s = r.wall_s;
+  return res;
+}
+
+template <int D> double pressure_l2(const fs::path &snap, double rho0, double g, double level) {
+  sph::ParticleStore<D> ps;
+  sph::SnapshotMeta m;
+  sph::read_snapshot(snap, ps, m);
+  double num = 0, den = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind_of(i) != sph::Kind::fluid) continue;
+    const double ref = rho0 * g * (level - ps.pos[D - 1][i]);
+    num += (ps.p[i] - ref) * (ps.p[i] - ref);
+    den += ref * ref;
+  }
+  return std::sqrt(num / den);
+}
+
+} // namespace
+
+Result still_water(int dim, int n, const Variant &v, const fs::path &work) {
+  const std::string name = dim == 2 ? "still_water_2d" : "still_water_3d";
+  const double H = 1.0;
+  Ran r = run_scene(name, H / n, v, work, tag(n));
+  Result res = base(name, r, n, v);
+  const auto snaps = post::list_snapshots(r.dir);
+  const double g = std::abs(r.c.gravity[dim - 1]);
+  const double err = dim == 2 ? pressure_l2<2>(snaps.back(), r.c.density, g, H)
+                              : pressure_l2<3>(snaps.back(), r.c.density, g, H);
+  const auto mon = read_csv(r.dir / "monitors.csv");
+  const auto speed = column(mon, "max_speed");
+  const double umax = *std::max_element(speed.begin(), speed.end()) / std::sqrt(g * H);
+  res.errors = {{"pressure_rel_l2", err}, {"max_speed_over_sqrt_gH", umax}};
+  res.figures = {{"t_sqrt_g_over_H", r.run.t * std::sqrt(g / H)}};
+  return res;
+}
+
+Result dam_break_martin_moyce(int n, const Variant &v, const fs::path &work) {
+  const double a = 0.1, g = 9.81;
+  Ran r = run_scene("dam_break_martin_moyce_2d", a / n, v, work, tag(n));
+  Result res = base("dam_break_martin_moyce_2d", r, n, v);
+  const auto mon = read_csv(r.dir / "monitors.csv");
+  auto t = column(mon, "time"), x = column(mon, "front_x");
+  // The front is the leading edge of the fluid: the last particle's centre plus dx/2.
+  std::vector<double> T, Z;
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    T.push_back(t[k] * std::sqrt(2 * g / a));
+    Z.push_back((x[k] + 0.5 * r.c.dx) / a);
+  }
+  const auto ref = read_csv(data_dir() / "validation/dam_break_2d/MartinMoyce1952_front_pysph.csv");
+  const auto Tr = column(ref, "T"), Zr = column(ref, "Z");
+  double sum = 0, worst = 0;
+  int cnt = 0;
+  for (std::size_t k = 0; k < Tr.size(); ++k) {
+    if (Tr[k] > T.back()) continue;
+    const double e = std::abs(interp(T, Z, Tr[k]) - Zr[k]) / Zr[k];
+    sum += e;
+    worst = std::max(worst, e);
+    ++cnt;
+  }
+  res.errors = {{"front_mean_rel", sum / cnt}, {"front_max_rel", worst}};
+  res.figures = {{"points", double(cnt)}};
+  return res;
+}
+
+Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
+  const double H = 0.6, g = 9.81, rho = 1000;
+  Ran r = run_scene("dam_break_buchner_2d", H / n, v, work, tag(n));
+  Result res = base("dam_break_buchner_2d", r, n, v);
+  const auto mon = read_csv(r.dir / "monitors.csv");
+  auto t = column(mon, "time"), p = column(mon, "p_P1");
+  std::vector<double> T, P;
+  for (std::size_t k = 0; k < t.size(); ++k) {
+    T.push_back(t[k] * std::sqrt(g / H));
+    P.push_back(p[k] / (rho * g * H));
+  }
+  // Signal in the paper's units, for the plot.
+  {
+    std::ofstream out(r.dir / "P1.csv");
+    out << "T,p_over_rho_g_H\n";
+    for (std::size_t k = 0; k < T.size(); ++k) out << T[k] << "," << P[k] << "\n";
+  }
+  const auto ref =
+      read_csv(data_dir() / "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
+  const auto Tr = column(ref, "time"), Pr = column(ref, "P1");
+  // First impact plateau: mean over 2.7 <= T <= 3.1 (experiment about 0.66 there).
+  auto mean_over = [](const std::vector<double> &x, const std::vector<double> &y, double a,
+                      double b) {
+    double s = 0;
+    const int m = 200;
+    for (int k = 0; k < m; ++k) s += interp(x, y, a + (b - a) * (k + 0.5) / m);
+    return s / m;
+  };
+  const double sim = mean_over(T, P, 2.7, 3.1), exp = mean_over(Tr, Pr, 2.7, 3.1);
+  // Mean absolute difference over the simulated part of the data range, in rho g H.
+  double l1 = 0;
+  int cnt = 0;
+  for (std::size_t k = 0; k < Tr.size(); ++k)
+    if (Tr[k] <= T.back()) {
+      l1 += std::abs(interp(T, P, Tr[k]) - Pr[k]);
+      ++cnt;
+    }
+  res.errors = {{"plateau_rel", std::abs(sim - exp) / exp}, {"p1_mean_abs_over_rho_g_H", l1 / cnt}};
+  res.figures = {{"plateau_sim", sim}, {"plateau_exp", exp}};
+  return res;
+}
+
+Result standing_wave(int n, const Variant &v, const fs::path &work) {
+  const double d = 1.0, L = 2.0, g = 9.81;
+  Ran r = run_scene("standing_wave_2d", d / n, v, work, tag(n));
+  Result res = base("standing_wave_2d", r, n, v);
+  const double k = std::numbers::pi / L;
+  const double T_lin = 2 * std::numbers::pi / std::sqrt(g * k * std::tanh(k * d));
+  const auto mon = read_csv(r.dir / "monitors.csv");
+  auto t = column(mon, "time"), eta = column(mon, "eta_left");
+  // Zero crossings of eta - d (linear interpolation) give half periods.
+  std::vector<double> zc;
+  for (std::size_t i = 1; i < t.size(); ++i) {
+    const double a = eta[i - 1] - d, b = eta[i] - d;
+    if (std::isfinite(a) && std::isfinite(b) && a * b < 0 && a != b)
+      zc.push_back(t[i - 1] + (t[i] - t[i - 1]) * a / (a - b));
+  }
+  double T_sim = NAN;
+  if (zc.size() >= 3) T_sim = 2 * (zc.back() - zc.front()) / double(zc.size() - 1);
+  // Damping: log of successive extreme amplitudes against time.
+  std::vector<double> ta, la;
+  for (std::size_t c = 0; c + 1 < zc.size(); ++c) {
+    double amax = 0, tm = 0;
+    for (std::size_t i = 0; i < t.size(); ++i)
+      if (t[i] > zc[c] && t[i] < zc[c + 1] && std::abs(eta[i] - d) > amax) {
+        amax = std::abs(eta[i] - d);
+        tm = t[i];
+      }
+    if (amax > 0) {
+      ta.push_back(tm);
+      la.push_back(std::log(amax));
+    }
+  }
+  double gamma = NAN;
+  if (ta.size() >= 2) {
+    double st = 0, sl = 0, stt = 0, stl = 0;
+    const double m = double(ta.size());
+    for (std::size_t i = 0; i < ta.size(); ++i) {
+      st += ta[i];
+      sl += la[i];
+      stt += ta[i] * ta[i];
+      stl += ta[i] * la[i];
+    }
+    gamma = -(m * stl - st * sl) / (m * stt - st * st);
+  }
+  res.errors = {{"period_rel", std::abs(T_sim - T_lin) / T_lin}};
+  res.figures = {{"period_sim_s", T_sim}, {"period_linear_s", T_lin}, {"damping_rate_per_s", gamma},
+                 {"crossings", double(zc.size())}};
+  return res;
+}
+
+void append_csv(const fs::path &csv, const Result &r) {
+  const bool fresh = !fs::exists(csv);
+  std::ofstream out(csv, std::ios::app);
+  out.precision(6);
+  if (fresh) out << "scene,variant,resolution,dx,particles,steps,wall_s,error_name,error,figures\n";
+  std::string figs;
+  for (auto &[k, v] : r.figures) {
+    if (!figs.empty()) figs += ';';
+    figs.append(k).append("=").append(std::to_string(v));
+  }
+  for (auto &[name, err] : r.errors)
+    out << r.scene << "," << r.variant << "," << r.resolution << "," << r.dx << "," << r.particles
+        << "," << r.steps << "," << r.wall_s << "," << name << "," << err << "," << figs << "\n";
+}
+
+} // namespace verify

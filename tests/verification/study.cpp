@@ -1,0 +1,104 @@
+// The verification study of issue 2: every scene at three or more resolutions and, for the dam
+// break, both integrators and two h/dx ratios. Writes, per scene, DIR/<scene>/work_precision.csv
+// and work_precision.png (error against wall time), plus the Buchner P1 signal plot.
+//
+//   verification_study [--out DIR] [--scene NAME] [--threads N]
+#include <omp.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "scenes.hpp"
+
+namespace fs = std::filesystem;
+using verify::Variant;
+
+static void plot(const fs::path &dir, const std::string &scene) {
+  // gnuplot (package gnuplot-nox): error against wall time, one line per variant and error.
+  const fs::path gp = dir / "work_precision.gp";
+  std::ofstream g(gp);
+  g << "set datafile separator ','\nset terminal pngcairo size 900,600 noenhanced\n"
+    << "set output '" << (dir / "work_precision.png").string() << "'\n"
+    << "set logscale xy\nset xlabel 'wall time [s]'\nset ylabel 'error'\nset grid\n"
+    << "set title '" << scene << ": error against run time'\nset key outside right\n"
+    << "csv='" << (dir / "work_precision.csv").string() << "'\n"
+    << "variants=system(\"tail -n +2 '" << (dir / "work_precision.csv").string()
+    << "' | cut -d, -f2,8 | sort -u | tr '\\n' ' '\")\n"
+    << "plot for [v in variants] csv using ((strcol(2).','.strcol(8)) eq v ? $7 : 1/0):9 "
+       "with linespoints title v\n";
+  g.close();
+  if (std::system(("gnuplot '" + gp.string() + "' 2>/dev/null").c_str()) != 0)
+    std::fprintf(stderr, "gnuplot failed for %s (install gnuplot-nox)\n", scene.c_str());
+}
+
+static void plot_buchner(const fs::path &dir, const fs::path &run_dir, const fs::path &ref) {
+  const fs::path gp = dir / "P1_pressure.gp";
+  std::ofstream g(gp);
+  g << "set datafile separator ','\nset terminal pngcairo size 900,500 noenhanced\n"
+    << "set output '" << (dir / "P1_pressure.png").string() << "'\n"
+    << "set xlabel 't sqrt(g/H)'\nset ylabel 'p / (rho g H)'\nset grid\nset xrange [0:4.2]\n"
+    << "set title 'Buchner dam break, sensor P1 (y = 0.16 m)'\n"
+    << "plot '" << ref.string() << "' using 1:2 every ::1 with points pt 7 title 'experiment',"
+    << " '" << (run_dir / "P1.csv").string() << "' using 1:2 every ::1 with lines lw 2 title 'SPH'\n";
+  g.close();
+  if (std::system(("gnuplot '" + gp.string() + "' 2>/dev/null").c_str()) != 0)
+    std::fprintf(stderr, "gnuplot failed for the P1 plot\n");
+}
+
+int main(int argc, char **argv) {
+  fs::path out = "verification";
+  std::string only;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    const std::string a = argv[i];
+    if (a == "--out") out = argv[i + 1];
+    else if (a == "--scene") only = argv[i + 1];
+    else if (a == "--threads") omp_set_num_threads(std::atoi(argv[i + 1]));
+    else {
+      std::fprintf(stderr, "usage: verification_study [--out DIR] [--scene NAME] [--threads N]\n");
+      return 2;
+    }
+  }
+  const fs::path work = out / "runs";
+  auto run = [&](const std::string &scene, auto &&fn) {
+    if (!only.empty() && only != scene) return;
+    const fs::path dir = out / scene;
+    fs::create_directories(dir);
+    fs::remove(dir / "work_precision.csv");
+    fn(dir);
+    plot(dir, scene);
+    std::printf("%s: %s\n", scene.c_str(), (dir / "work_precision.csv").c_str());
+  };
+  auto report = [](const fs::path &dir, const verify::Result &r) {
+    verify::append_csv(dir / "work_precision.csv", r);
+    std::printf("  %-28s %-16s n=%-4d particles=%-7zu steps=%-6lld wall=%8.1fs  %s=%.4g\n",
+                r.scene.c_str(), r.variant.c_str(), r.resolution, r.particles, r.steps, r.wall_s,
+                r.errors[0].first.c_str(), r.errors[0].second);
+    std::fflush(stdout);
+  };
+  const Variant rk4{sph::Integrator::rk4, 2.0}, sym{sph::Integrator::symplectic, 2.0},
+      rk4_h15{sph::Integrator::rk4, 1.5};
+
+  run("still_water_2d", [&](const fs::path &d) {
+    for (int n : {40, 60, 80}) report(d, verify::still_water(2, n, rk4, work));
+  });
+  run("still_water_3d", [&](const fs::path &d) {
+    for (int n : {20, 30, 40}) report(d, verify::still_water(3, n, rk4_h15, work));
+  });
+  run("dam_break_martin_moyce_2d", [&](const fs::path &d) {
+    for (const Variant &v : {rk4, sym, rk4_h15})
+      for (int n : {50, 75, 100}) report(d, verify::dam_break_martin_moyce(n, v, work));
+  });
+  run("dam_break_buchner_2d", [&](const fs::path &d) {
+    for (const Variant &v : {rk4, sym, rk4_h15})
+      for (int n : {100, 150, 200}) report(d, verify::dam_break_buchner(n, v, work));
+    plot_buchner(d, work / "dam_break_buchner_2d_n200_rk4_h2",
+                 verify::data_dir() / "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
+  });
+  run("standing_wave_2d", [&](const fs::path &d) {
+    for (int n : {20, 40, 80}) report(d, verify::standing_wave(n, rk4, work));
+  });
+  return 0;
+}

@@ -1,0 +1,61 @@
+// Reduced verification studies for CI: each scene at the resolution where issue 2 sets its
+// bound, compared with its reference. The full study is `verification_study` (see README).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "scenes.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+fs::path work() {
+  const fs::path d = fs::temp_directory_path() / "kcs_sph_verification";
+  fs::create_directories(d);
+  return d;
+}
+void print(const verify::Result &r) {
+  std::printf("%s %s n=%d particles=%zu steps=%lld wall=%.1fs", r.scene.c_str(),
+              r.variant.c_str(), r.resolution, r.particles, r.steps, r.wall_s);
+  for (auto &[k, v] : r.errors) std::printf(" %s=%.4g", k.c_str(), v);
+  for (auto &[k, v] : r.figures) std::printf(" %s=%.4g", k.c_str(), v);
+  std::printf("\n");
+}
+} // namespace
+
+TEST(Verification, StillWater2D) {
+  const auto r = verify::still_water(2, 40, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.01);  // relative L2 pressure error at t sqrt(g/H) = 20
+  EXPECT_LT(r.errors[1].second, 0.01);  // largest speed / sqrt(gH)
+  EXPECT_GE(r.figures[0].second, 19.99); // ran to t sqrt(g/H) = 20
+}
+
+TEST(Verification, StillWater3D) {
+  const auto r = verify::still_water(3, 40, {sph::Integrator::rk4, 1.5}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.01);
+  EXPECT_LT(r.errors[1].second, 0.01);
+  EXPECT_GE(r.figures[0].second, 19.99);
+}
+
+TEST(Verification, DamBreakMartinMoyce) {
+  const auto r = verify::dam_break_martin_moyce(50, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.03); // mean relative front error at a/dx = 50
+}
+
+TEST(Verification, DamBreakBuchnerP1) {
+  const auto r = verify::dam_break_buchner(100, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.10); // first impact plateau within 10 % at H/dx = 100
+}
+
+TEST(Verification, StandingWavePeriod) {
+  const auto r = verify::standing_wave(40, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.01); // period within 1 % of linear theory
+  EXPECT_GT(r.figures[2].second, 0.0); // damped, not growing
+}
