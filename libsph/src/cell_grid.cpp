@@ -27,8 +27,10 @@ void CellGrid<D>::setup(const std::array<double, D> &lo, const std::array<double
 template <int D> std::size_t CellGrid<D>::cell_of(const std::array<Real, D> &x) const {
   std::size_t c = 0, stride = 1;
   for (int d = 0; d < D; ++d) {
-    int k = static_cast<int>(std::floor((double(x[d]) - lo_[d]) * inv_cell_));
-    k = std::clamp(k, 0, n_[d] - 1);
+    // Clamp in floating point first: a point far outside must not overflow the int conversion.
+    const double kf =
+        std::clamp(std::floor((double(x[d]) - lo_[d]) * inv_cell_), 0.0, double(n_[d] - 1));
+    const int k = std::isfinite(kf) ? static_cast<int>(kf) : 0;
     c += static_cast<std::size_t>(k) * stride;
     stride *= static_cast<std::size_t>(n_[d]);
   }

@@ -255,6 +255,7 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
 // Marrone et al. (2010): lambda < 0.2 is free surface, lambda > 0.75 interior; in between the
 // particle is on the surface when its scan region is empty: the cone of half-angle 45 degrees
 // about the normal within sqrt(2) h, and the ball of radius h centred at r_i + h n beyond it.
+// Ghost particles count in lambda and the normal but do not occupy the scan region.
 template <int D>
 void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
   const Real h = kernel.h, h2 = h * h, near2 = Real(2) * h2, s2 = kernel.support2;
@@ -289,7 +290,8 @@ void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC
       bool occupied = false;
       for (int r = 0; r < nr && !occupied; ++r)
         for (std::uint32_t j = rows[r].begin; j < rows[r].end && !occupied; ++j) {
-          if (j == i)
+          // Only fluid occupies the scan region: a solid above the waterline is not water.
+          if (j == i || !is_fluid_like(ps.kind[j]))
             continue;
           Real rji[D], r2 = 0, dn = 0, dt2 = 0;
           for (int d = 0; d < D; ++d) {

@@ -66,9 +66,11 @@ public:
     const auto &ps = s.particles();
     double u2max = 0;
     for (std::size_t i = 0; i < ps.size(); ++i) {
-      if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost)) continue;
+      if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
+        continue;
       double u2 = 0;
-      for (int d = 0; d < D; ++d) u2 += double(ps.vel[d][i]) * ps.vel[d][i];
+      for (int d = 0; d < D; ++d)
+        u2 += double(ps.vel[d][i]) * ps.vel[d][i];
       u2max = std::max(u2max, u2);
     }
     out_ << s.time() << "," << std::sqrt(u2max);

@@ -58,17 +58,26 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   layout.free_surface = feat_.free_surface;
   ps_.set_layout(layout);
 
-  // The grid covers the particles with a margin, and room above for splashes.
+  // The grid covers the scene's geometry from the case (never the particles' current extent, so
+  // that a resumed run gets the same grid and the same bits), with a margin for the ghost layers
+  // and room above for splashes. Particles outside fall in the edge cells.
+  if (ps_.size() == 0)
+    throw CaseError(c.file.string() + ": the scene has no particles");
   std::array<double, D> lo, hi;
   lo.fill(std::numeric_limits<double>::max());
   hi.fill(std::numeric_limits<double>::lowest());
-  for (int d = 0; d < D; ++d)
-    for (Real x : ps_.pos[d]) {
-      lo[d] = std::min(lo[d], double(x));
-      hi[d] = std::max(hi[d], double(x));
+  auto cover = [&](const Vec3d &a, const Vec3d &b) {
+    for (int d = 0; d < D; ++d) {
+      lo[d] = std::min(lo[d], a[d]);
+      hi[d] = std::max(hi[d], b[d]);
     }
-  if (ps_.size() == 0)
-    throw CaseError(c.file.string() + ": the scene has no particles");
+  };
+  if (c.tank)
+    cover(c.tank->min, c.tank->max);
+  for (auto &b : c.fluid)
+    cover(b.min, b.max);
+  for (auto &o : c.obstacles)
+    cover(o.min, o.max);
   const double cell = kernel_.support;
   for (int d = 0; d < D; ++d) {
     lo[d] -= 2 * cell;

@@ -247,6 +247,18 @@ TEST(CellGrid, SortStableAndDeterministic3D) {
   check_sort_deterministic<3>();
 }
 
+// Points far outside the grid (a blown-up particle) are clamped to the nearest edge cell too.
+TEST(CellGrid, ClampsFarAwayPoints) {
+  CellGrid<2> grid;
+  grid.setup({0.0, 0.0}, {1.0, 0.5}, 0.1);
+  for (float x : {5.0f, 1e8f, 1e9f, 1e10f, 1e30f})
+    EXPECT_EQ(grid.cell_of({x, 0.25f}), 29u) << "x = " << x;
+  for (float x : {-5.0f, -1e9f, -1e30f})
+    EXPECT_EQ(grid.cell_of({x, 0.25f}), 20u) << "x = " << x;
+  EXPECT_EQ(grid.cell_of({0.5f, 1e12f}), 45u);
+  EXPECT_EQ(grid.cell_of({0.5f, -1e12f}), 5u);
+}
+
 TEST(CellGrid, ClampingAndInside) {
   CellGrid<2> grid;
   grid.setup({0.0, 0.0}, {1.0, 0.5}, 0.1);

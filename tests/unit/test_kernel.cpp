@@ -216,8 +216,8 @@ TEST(Kernel, LatticePartitionOfUnity3D) {
   check_lattice<3>(1.0);
 }
 
-// Near a free surface the sums are incomplete: half a support above the top layer misses
-// mass, so the sum is clearly below 1 (this is what the ghost layers are for).
+// At a free surface (or a wall without ghosts) the sums are incomplete: with nothing above the
+// top layer the sum is clearly below 1 (this is what the ghost layers are for).
 TEST(Kernel, LatticeTruncatedSupport) {
   const double dx = 0.01, h = 2 * dx;
   const WendlandC2<2> k(h);
@@ -231,8 +231,8 @@ TEST(Kernel, LatticeTruncatedSupport) {
     }
   EXPECT_GT(s, 0.5);
   EXPECT_LT(s, 0.7);
-  // The gradient of the missing half points up: sum grad W V points into the fluid (down,
-  // because grad_i W_ij = (r_i - r_j) F with F < 0 and r_i above r_j gives a negative sum).
+  // sum grad_i W_ij V_j points into the fluid (down): r_i - r_j >= 0 in z and F < 0. Its
+  // opposite is the surface normal used by the free-surface detection.
   EXPECT_LT(gy, 0.0);
 }
 

@@ -10,9 +10,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <numbers>
+#include <random>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -93,9 +95,12 @@ sph::Case make_case(const Scene &s) {
   return sph::parse_case(case_text(s), "test.toml");
 }
 
-/// The dam-break-like scene of the determinism tests: column 0.2 x 0.4 m, dx 0.01, tank 0.8 x 0.6.
+/// The dam-break-like scene of the determinism tests: column 0.2 x 0.4 m, dx 0.01, tank 0.8 x 0.6
+/// (h = 1.3 dx keeps the neighbour loops short).
 Scene dam_scene() {
-  return Scene{};
+  Scene s;
+  s.numerics_extra = "h_over_dx = 1.3\n";
+  return s;
 }
 
 Solver<2> make_solver(const sph::Case &c) {
@@ -111,6 +116,14 @@ template <int D> void run_steps(Solver<D> &s, int n, double dt_max = 1e9) {
 struct ThreadGuard {
   int saved = omp_get_max_threads();
   ~ThreadGuard() { omp_set_num_threads(saved); }
+};
+
+/// Runs the enclosed solver work on one thread. The results do not depend on the thread count
+/// (Determinism.ThreadCounts* checks that bitwise), and on a shared, loaded machine a team of
+/// spinning OpenMP threads can be descheduled at every barrier, which makes a two-thread run
+/// up to tens of times slower than a one-thread run.
+struct OneThread : ThreadGuard {
+  OneThread() { omp_set_num_threads(1); }
 };
 
 class TempDir {
@@ -187,8 +200,12 @@ TEST(Eigenvalue, Sym3KnownMatrices) {
       {{0.2, 1.0, 1.1}, {1.0, 1.0, 1.0}, {0.999, 1.0, 1.001}, {0.5, 0.5, 1.0}, {1.0, 0.7, 0.7}}};
   for (const auto &l : spectra)
     for (double th : {0.1, 0.7, 2.0}) {
+      // The trigonometric method loses about half the digits when the smallest eigenvalue is
+      // repeated (acos near -1): ~5e-9 here, far below what the lambda thresholds need.
+      const bool repeated = l[0] == l[1] || l[1] == l[2] || l[0] == l[2];
+      const double tol = repeated ? 1e-7 : 1e-10;
       const auto m = rotated(l, {1.0, 2.0, -0.5}, th);
-      EXPECT_NEAR(sph::smallest_eigenvalue_sym3(m), *std::min_element(l.begin(), l.end()), 1e-9)
+      EXPECT_NEAR(sph::smallest_eigenvalue_sym3(m), *std::min_element(l.begin(), l.end()), tol)
           << l[0] << " " << l[1] << " " << l[2] << " th " << th;
     }
   // Consistency with the 2D formula for a block-diagonal matrix.
@@ -298,6 +315,49 @@ TEST(DensityGradient, LinearField3D) {
   check_density_gradient<3>(14, 1.3, {0.01, 0.02, -0.005});
 }
 
+// B^-1 G is exact for a linear field on any particle distribution: jitter the lattice so that
+// the renormalisation matrix has off-diagonal terms.
+template <int D> void check_jittered_gradient(int n, double h_over_dx, std::array<double, 3> gc) {
+  const double dx = 0.01, rho0 = 1000;
+  LatticeBlock<D> b(n, dx, h_over_dx, gc);
+  std::mt19937 rng(7 + D);
+  std::uniform_real_distribution<double> jitter(-0.3 * dx, 0.3 * dx);
+  for (std::size_t i = 0; i < b.ps.size(); ++i) {
+    double lin = 1;
+    for (int d = 0; d < D; ++d) {
+      b.ps.pos[d][i] = Real(b.ps.pos[d][i] + jitter(rng));
+      lin += gc[d] * double(b.ps.pos[d][i]);
+    }
+    b.ps.rho[i] = Real(rho0 * lin);
+    b.ps.mass[i] = Real(double(b.ps.rho[i]) * std::pow(dx, D) * (1 + 0.2 * jitter(rng) / dx));
+  }
+  b.grid.sort(b.ps);
+  sph::density_gradient(b.ps, b.grid, b.kernel, false);
+  double gnorm = 0;
+  for (int d = 0; d < D; ++d)
+    gnorm += rho0 * gc[d] * rho0 * gc[d];
+  gnorm = std::sqrt(gnorm);
+  double worst = 0, max_lambda_dev = 0;
+  std::size_t checked = 0;
+  for (std::size_t i = 0; i < b.ps.size(); ++i) {
+    if (b.depth(i) < 1.5 * b.kernel.support)
+      continue;
+    ++checked;
+    for (int d = 0; d < D; ++d)
+      worst = std::max(worst, std::abs(double(b.ps.grad_rho[d][i]) - rho0 * gc[d]) / gnorm);
+    max_lambda_dev = std::max(max_lambda_dev, std::abs(1.0 - double(b.ps.lambda[i])));
+  }
+  ASSERT_GT(checked, 10u);
+  EXPECT_LT(worst, 2e-3) << D << "D, h/dx " << h_over_dx;
+  // The jitter makes B clearly differ from the identity, so the test exercises B^-1.
+  EXPECT_GT(max_lambda_dev, 0.02);
+}
+
+TEST(DensityGradient, LinearFieldJittered) {
+  check_jittered_gradient<2>(30, 1.5, {0.01, -0.02, 0});
+  check_jittered_gradient<3>(14, 1.5, {0.01, 0.02, -0.005});
+}
+
 // Ghosts do not get a gradient; a constant field has none.
 TEST(DensityGradient, ConstantFieldAndGhosts) {
   LatticeBlock<2> b(20, 0.01, 2.0, {0, 0, 0});
@@ -340,28 +400,36 @@ TEST(FreeSurface, TopLayerOfRestingBlock) {
   sph::density_gradient(ps, grid, k, true);
   sph::free_surface(ps, grid, k);
   const double top = s.fz1 - s.dx / 2;
-  std::size_t top_count = 0, deep_count = 0, low_lambda_deep = 0;
+  std::size_t top_count = 0, second_count = 0, deep_count = 0, low_lambda_deep = 0;
   for (std::size_t i = 0; i < ps.size(); ++i) {
     const double x = ps.pos[0][i], z = ps.pos[1][i];
     if (ps.kind_of(i) != Kind::fluid) {
       EXPECT_EQ(ps.surface[i], 0) << "ghost flagged at " << x << ", " << z;
       continue;
     }
-    const bool away_from_walls = x > k.support && x < s.tank_x - k.support;
-    if (std::abs(z - top) < 0.25 * s.dx && away_from_walls) {
+    const double layers_down = (top - z) / s.dx;
+    if (layers_down < 0.25) {
+      // The whole top layer, the corners at the walls included.
       EXPECT_EQ(ps.surface[i], 1) << "top layer not flagged at x = " << x;
       EXPECT_LT(ps.lambda[i], sph::lambda_interior);
+      EXPECT_GT(ps.normal[1][i], 0.0f);
       ++top_count;
-    }
-    if (z < top - 2.75 * s.dx) {
-      EXPECT_EQ(ps.surface[i], 0) << "flagged " << (top - z) / s.dx << " layers down at " << x
-                                  << ", " << z << " (lambda " << ps.lambda[i] << ")";
+    } else if (layers_down < 1.25) {
+      // One layer down: lambda is ambiguous (~0.7) but the particle above fills the scan cone.
+      EXPECT_EQ(ps.surface[i], 0) << "second layer flagged at x = " << x;
+      ++second_count;
+    } else if (layers_down > 2.75) {
+      EXPECT_EQ(ps.surface[i], 0) << "flagged " << layers_down << " layers down at " << x << ", "
+                                  << z << " (lambda " << ps.lambda[i] << ")";
       ++deep_count;
       // Near the walls and the floor, the ghosts complete the support: lambda stays interior.
       low_lambda_deep += ps.lambda[i] < sph::lambda_interior;
+    } else {
+      EXPECT_EQ(ps.surface[i], 0) << "flagged two layers down at " << x;
     }
   }
-  EXPECT_EQ(top_count, 40u - 2u * 4u);
+  EXPECT_EQ(top_count, 40u);
+  EXPECT_EQ(second_count, 40u);
   EXPECT_EQ(deep_count, 40u * 12u);
   EXPECT_EQ(low_lambda_deep, 0u);
 }
@@ -369,6 +437,7 @@ TEST(FreeSurface, TopLayerOfRestingBlock) {
 // The solver switches the detection on for a scene with solids and Eq. 6, and its flags after a
 // step mark the top layer.
 TEST(FreeSurface, SolverUsesDetection) {
+  const OneThread one_thread;
   Scene s = resting_scene();
   const sph::Case c = make_case(s);
   Solver<2> solver = make_solver(c);
@@ -402,30 +471,51 @@ TEST(FreeSurface, SolverUsesDetection) {
 // ---------------------------------------------------------------------------------------------
 // (d) Determinism: repeat runs and thread counts give bitwise identical states
 
-constexpr int determinism_steps = 150;
-
-ParticleStore<2> dam_run(int threads) {
+ParticleStore<2> dam_run(int threads, int steps) {
   ThreadGuard guard;
   if (threads > 0)
     omp_set_num_threads(threads);
   const sph::Case c = make_case(dam_scene());
   Solver<2> s = make_solver(c);
-  run_steps(s, determinism_steps);
-  EXPECT_EQ(s.step(), determinism_steps);
+  run_steps(s, steps);
+  EXPECT_EQ(s.step(), steps);
   return s.particles();
 }
 
-TEST(Determinism, RepeatAndThreadCounts2D) {
-  const ParticleStore<2> a = dam_run(0);
+TEST(Determinism, Repeat2D) {
+  const ParticleStore<2> a = dam_run(1, 200);
   // The run is not trivial: the column has collapsed noticeably.
   double front = 0;
   for (std::size_t i = 0; i < a.size(); ++i)
     if (a.kind_of(i) == Kind::fluid)
       front = std::max(front, double(a.pos[0][i]));
-  EXPECT_GT(front, 0.25);
-  expect_bitwise_same(a, dam_run(0), "repeat");
-  expect_bitwise_same(a, dam_run(1), "1 thread");
-  expect_bitwise_same(a, dam_run(2), "2 threads");
+  std::printf("[ info ] dam front after 200 steps: x = %.4f m\n", front);
+  EXPECT_GT(front, 0.3);
+  expect_bitwise_same(a, dam_run(1, 200), "repeat");
+}
+
+// Thread counts: 5 steps from the start, and a developed flow (200 steps on one thread)
+// continued for 5 steps with one and with two threads. Only short stretches run on two threads:
+// on a loaded machine every OpenMP barrier of a two-thread team can cost a scheduler time slice.
+TEST(Determinism, ThreadCounts2D) {
+  expect_bitwise_same(dam_run(1, 5), dam_run(2, 5), "from the start, 1 vs 2 threads");
+  const sph::Case c = make_case(dam_scene());
+  Solver<2> developed = make_solver(c);
+  {
+    const OneThread one_thread;
+    run_steps(developed, 200);
+  }
+  auto continue_with = [&](int threads) {
+    ThreadGuard guard;
+    omp_set_num_threads(threads);
+    Solver<2> s = developed; // a copy of the whole solver state
+    run_steps(s, 5);
+    EXPECT_EQ(s.step(), 205);
+    return s.particles();
+  };
+  const ParticleStore<2> one = continue_with(1);
+  expect_bitwise_same(one, continue_with(2), "developed flow, 1 vs 2 threads");
+  expect_bitwise_same(one, continue_with(1), "developed flow, repeat");
 }
 
 TEST(Determinism, ThreadCounts3D) {
@@ -434,16 +524,16 @@ name = "dam3"
 dimension = 3
 [fluid]
 gravity = [0.0, 0.0, -9.81]
-expected_depth = 0.2
+expected_depth = 0.12
 [geometry]
 dx = 0.02
 [geometry.tank]
 min = [0.0, 0.0, 0.0]
-max = [0.4, 0.12, 0.3]
+max = [0.24, 0.08, 0.2]
 slip = "no-slip"
 [[geometry.fluid]]
 min = [0.0, 0.0, 0.0]
-max = [0.12, 0.12, 0.2]
+max = [0.08, 0.08, 0.12]
 [numerics]
 h_over_dx = 1.3
 integrator = "symplectic"
@@ -454,7 +544,7 @@ t_end = 1.0
     ThreadGuard guard;
     omp_set_num_threads(threads);
     Solver<3> s(c, geom::fill_box_scene<3>(c, nullptr));
-    run_steps(s, 40);
+    run_steps(s, 5);
     return s.particles();
   };
   const ParticleStore<3> a = run(1);
@@ -472,6 +562,7 @@ std::vector<Real> by_id(const ParticleStore<2> &ps, const std::vector<Real> &f) 
 }
 
 TEST(Conservation, MassAndParticleCount) {
+  const OneThread one_thread;
   const sph::Case c = make_case(dam_scene());
   Solver<2> s = make_solver(c);
   const std::size_t n0 = s.particles().size(), nf0 = s.fluid_count();
@@ -479,7 +570,7 @@ TEST(Conservation, MassAndParticleCount) {
   double total0 = 0;
   for (Real m : m0)
     total0 += m;
-  run_steps(s, 60);
+  run_steps(s, 30);
   EXPECT_EQ(s.particles().size(), n0);
   EXPECT_EQ(s.fluid_count(), nf0);
   const std::vector<Real> m1 = by_id(s.particles(), s.particles().mass);
@@ -533,6 +624,7 @@ Momentum fluid_momentum(const ParticleStore<2> &ps) {
 }
 
 TEST(Conservation, MomentumOfFreeBlob) {
+  const OneThread one_thread;
   const sph::Case c = make_case(blob_scene(0.2, 0.2));
   ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
   stir(ps, 0.3, 0.3, 0.1);
@@ -575,6 +667,7 @@ TEST(Conservation, MomentumOfFreeBlob) {
 // A blob thrown against the left wall: the wall pushes back (x-momentum grows towards +x),
 // and the per-step momentum change still equals sum m a dt.
 TEST(Conservation, WallPushesBack) {
+  const OneThread one_thread;
   const sph::Case c = make_case(blob_scene(0.0, 0.2));
   ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
   for (std::size_t i = 0; i < ps.size(); ++i)
@@ -608,6 +701,7 @@ TEST(Conservation, WallPushesBack) {
 // (f) Restart from a snapshot, and resume through run_case
 
 TEST(Restart, SnapshotRoundTripContinuesBitwise) {
+  const OneThread one_thread;
   TempDir tmp;
   const sph::Case c = make_case(dam_scene());
   Solver<2> a = make_solver(c);
@@ -642,7 +736,47 @@ TEST(Restart, SnapshotRoundTripContinuesBitwise) {
   expect_bitwise_same(a.particles(), b.particles(), "restarted");
 }
 
+// The same without a tank: a falling, spreading blob. The cell grid must come from the case, not
+// from the particles' current extent, or a restarted solver would get another grid.
+TEST(Restart, TanklessSceneContinuesBitwise) {
+  const OneThread one_thread;
+  const sph::Case c = sph::parse_case(R"([scene]
+name = "blob"
+dimension = 2
+[fluid]
+gravity = [0.0, -9.81]
+expected_velocity = 1.0
+[geometry]
+dx = 0.01
+[[geometry.fluid]]
+min = [0.0, 0.0]
+max = [0.2, 0.2]
+[numerics]
+h_over_dx = 1.3
+t_end = 1.0
+)",
+                                      "test.toml");
+  ParticleStore<2> init = geom::fill_box_scene<2>(c, nullptr);
+  stir(init, 0.1, 0.1, 0.3);
+  Solver<2> a(c, std::move(init));
+  run_steps(a, 60);
+  TempDir tmp;
+  const fs::path file = tmp.path() / "mid.h5";
+  sph::SnapshotMeta meta;
+  meta.time = a.time();
+  meta.step = a.step();
+  sph::write_snapshot(file, a.particles(), meta);
+  ParticleStore<2> back;
+  sph::SnapshotMeta mback;
+  sph::read_snapshot(file, back, mback);
+  Solver<2> b(c, std::move(back), mback.time, mback.step);
+  for (int k = 0; k < 40; ++k)
+    ASSERT_EQ(a.advance(1e9), b.advance(1e9)) << "step " << k;
+  expect_bitwise_same(a.particles(), b.particles(), "tankless restart");
+}
+
 TEST(Restart, RunCaseResumeMatchesOneGo) {
+  const OneThread one_thread;
   TempDir tmp;
   Scene s = dam_scene();
   s.t_end = 0.06;
@@ -699,6 +833,7 @@ TEST(Restart, RunCaseResumeMatchesOneGo) {
 // (g) Hydrostatic tank
 
 TEST(Hydrostatic, StillWaterTank2D) {
+  const OneThread one_thread;
   Scene s;
   s.name = "still_water_coarse";
   s.dx = 0.02;
@@ -728,9 +863,186 @@ TEST(Hydrostatic, StillWaterTank2D) {
     umax = std::max(umax, std::hypot(double(ps.vel[0][i]), double(ps.vel[1][i])));
   }
   const double l2 = std::sqrt(num / den);
+  std::printf("[ info ] hydrostatic tank at t = 0.5 s: pressure L2 error %.4f, max speed %.4f "
+              "m/s (limit %.4f)\n",
+              l2, umax, 0.05 * std::sqrt(g * H));
   EXPECT_LT(l2, 0.03) << "relative L2 error of the pressure";
   EXPECT_LT(umax, 0.05 * std::sqrt(g * H)) << "max speed";
   EXPECT_EQ(solver.fluid_count(), 40u * 20u);
+}
+
+// Adami et al. (2012) ghost pressure on the hydrostatic initial state: the Shepard sum with the
+// hydrostatic correction reproduces rho0 g (H - z) behind the walls, and the brute-force value of
+// the formula to float round-off.
+template <int D> void check_ghost_pressure(const sph::Case &c, double H) {
+  ParticleStore<D> ps = geom::fill_box_scene<D>(c, nullptr);
+  ps.set_layout(sph::WorkLayout{});
+  const WendlandC2<D> k(c.h_over_dx * c.dx);
+  CellGrid<D> grid;
+  std::array<double, D> lo, hi;
+  lo.fill(-0.2);
+  hi.fill(0.6);
+  grid.setup(lo, hi, k.support);
+  grid.sort(ps);
+  sph::pair_weights(ps, std::vector<bool>(256, false));
+  sph::Physics phy;
+  phy.rho0 = c.density;
+  phy.c0 = sph::sound_speed(c);
+  phy.h = k.h;
+  phy.dx = c.dx;
+  phy.g = c.gravity;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.kind_of(i) == Kind::ghost)
+      ps.p[i] = -12345; // the pass must overwrite it
+  sph::ghost_pressure(ps, grid, k, phy);
+  const double g = std::abs(c.gravity[D - 1]), pscale = c.density * g * H;
+  std::size_t checked = 0, empty = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind_of(i) != Kind::ghost)
+      continue;
+    double sw = 0, sp = 0;
+    for (std::size_t j = 0; j < ps.size(); ++j) {
+      if (ps.kind_of(j) != Kind::fluid)
+        continue;
+      Real r2 = 0;
+      double corr = 0;
+      for (int d = 0; d < D; ++d) {
+        const Real e = ps.pos[d][i] - ps.pos[d][j];
+        r2 += e * e;
+        corr += c.gravity[d] * double(ps.rho[j]) * e;
+      }
+      const double w = k.W(r2);
+      sw += w;
+      sp += (ps.p[j] + corr) * w;
+    }
+    if (sw < 1e-6 * k.a) {
+      EXPECT_EQ(ps.p[i], 0.0f) << "ghost without fluid neighbours";
+      ++empty;
+      continue;
+    }
+    EXPECT_NEAR(ps.p[i], sp / sw, 1e-5 * pscale);
+    EXPECT_NEAR(ps.rho[i], phy.rho0 + ps.p[i] / (phy.c0 * phy.c0), 1e-6 * phy.rho0);
+    const double z = ps.pos[D - 1][i];
+    if (z < H - 2 * k.support) {
+      // rho_f = rho0 (1 + O(1 %)) in the correction: a few Pa.
+      EXPECT_NEAR(ps.p[i], c.density * g * (H - z), 3e-3 * pscale) << "ghost at z = " << z;
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 50u);
+  EXPECT_GT(empty, 0u); // the outer layers of the wall corners see no fluid
+}
+
+TEST(GhostPressure, HydrostaticExtrapolation2D) {
+  const OneThread one_thread;
+  check_ghost_pressure<2>(make_case(resting_scene()), 0.3);
+}
+
+TEST(GhostPressure, HydrostaticExtrapolation3D) {
+  const OneThread one_thread;
+  const std::string text = R"([scene]
+name = "tank3"
+dimension = 3
+[fluid]
+gravity = [0.0, 0.0, -9.81]
+expected_depth = 0.2
+[geometry]
+dx = 0.02
+[geometry.tank]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.12, 0.3]
+[[geometry.fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.12, 0.2]
+[numerics]
+h_over_dx = 1.3
+t_end = 1.0
+)";
+  check_ghost_pressure<3>(sph::parse_case(text, "test.toml"), 0.2);
+}
+
+// No-slip ghosts carry 2 u_w - u~ = -u~ (fixed walls); free-slip ghosts keep their velocity.
+TEST(GhostPressure, NoSlipGhostVelocity) {
+  for (bool no_slip : {true, false}) {
+    const sph::Case c = make_case(resting_scene());
+    ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+    ps.set_layout(sph::WorkLayout{});
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      if (ps.kind_of(i) == Kind::fluid) {
+        ps.vel[0][i] = 0.3f;
+        ps.vel[1][i] = -0.2f;
+      }
+    const WendlandC2<2> k(c.h_over_dx * c.dx);
+    CellGrid<2> grid;
+    grid.setup({-0.2, -0.2}, {1.0, 0.8}, k.support);
+    grid.sort(ps);
+    std::vector<bool> body_no_slip(256, false);
+    body_no_slip[1] = no_slip;
+    sph::pair_weights(ps, body_no_slip);
+    sph::Physics phy;
+    phy.c0 = sph::sound_speed(c);
+    phy.h = k.h;
+    phy.g = c.gravity;
+    phy.no_slip = no_slip;
+    sph::ghost_pressure(ps, grid, k, phy);
+    std::size_t moved = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.kind_of(i) != Kind::ghost)
+        continue;
+      EXPECT_EQ(ps.visc_weight[i], no_slip ? 1.0f : 0.0f);
+      EXPECT_EQ(ps.fluid_weight[i], 0.0f);
+      if (ps.vel[0][i] == 0.0f && ps.vel[1][i] == 0.0f)
+        continue;
+      ++moved;
+      EXPECT_NEAR(ps.vel[0][i], -0.3f, 1e-6f);
+      EXPECT_NEAR(ps.vel[1][i], 0.2f, 1e-6f);
+    }
+    if (no_slip)
+      EXPECT_GT(moved, 100u);
+    else
+      EXPECT_EQ(moved, 0u);
+  }
+}
+
+// A lone particle has no neighbours but itself, so it falls freely: both integrators are exact
+// for a constant acceleration, up to float round-off.
+TEST(Integrators, FreeFallIsExact) {
+  const OneThread one_thread;
+  for (const char *integrator : {"rk4", "symplectic"}) {
+    const std::string text = std::string(R"([scene]
+name = "drop"
+dimension = 2
+[fluid]
+gravity = [0.0, -9.81]
+expected_depth = 1.0
+[geometry]
+dx = 0.01
+[[geometry.fluid]]
+min = [0.0, 0.0]
+max = [0.01, 0.01]
+[numerics]
+integrator = ")") + integrator +
+                             "\"\nt_end = 1.0\n";
+    const sph::Case c = sph::parse_case(text, "test.toml");
+    ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+    ASSERT_EQ(ps.size(), 1u);
+    const double x0 = ps.pos[0][0], z0 = ps.pos[1][0], rho = ps.rho[0];
+    ps.vel[0][0] = 0.2f;
+    ps.vel[1][0] = 0.5f;
+    Solver<2> s(c, std::move(ps));
+    EXPECT_FALSE(s.features().ghosts);
+    while (s.time() < 0.05)
+      s.advance(1e9);
+    const double t = s.time();
+    const auto &p = s.particles();
+    // Round-off of float positions and velocities accumulated over up to ~400 steps.
+    EXPECT_NEAR(p.pos[0][0], x0 + 0.2 * t, 2e-5) << integrator;
+    EXPECT_NEAR(p.pos[1][0], z0 + 0.5 * t - 0.5 * 9.81 * t * t, 2e-5) << integrator;
+    EXPECT_NEAR(p.vel[0][0], 0.2, 1e-5) << integrator;
+    EXPECT_NEAR(p.vel[1][0], 0.5 - 9.81 * t, 1e-4) << integrator;
+    EXPECT_EQ(p.rho[0], Real(rho)) << integrator;
+    EXPECT_NEAR(p.acc[1][0], -9.81, 1e-6) << integrator;
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -741,7 +1053,7 @@ struct WallConfig {
   CellGrid<2> grid;
   WendlandC2<2> kernel{0.013};
   sph::Physics phy;
-  std::size_t i = 0, k = 0; // the surface particle and its fluid neighbour (after sorting)
+  std::size_t i = 0, k = 0; // the surface particle and its fluid neighbour (i if none), sorted
 
   // A wall of ghosts below z = 0; fluid particle i just above it; optional fluid neighbour.
   WallConfig(Real p_fluid, Real p_ghost, bool with_neighbour) {
@@ -767,6 +1079,8 @@ struct WallConfig {
       else
         k = j;
     }
+    if (!with_neighbour)
+      k = i;
     phy.rho0 = rho0;
     phy.c0 = 10;
     phy.h = kernel.h;

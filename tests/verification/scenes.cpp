@@ -23,8 +23,12 @@ namespace fs = std::filesystem;
 #define SPH_SOURCE_DIR "."
 #endif
 
-fs::path source_dir() { return SPH_SOURCE_DIR; }
-fs::path data_dir() { return source_dir() / ".." / "shared" / "data"; }
+fs::path source_dir() {
+  return SPH_SOURCE_DIR;
+}
+fs::path data_dir() {
+  return source_dir() / ".." / "shared" / "data";
+}
 
 std::string Variant::name() const {
   std::ostringstream os;
@@ -34,12 +38,14 @@ std::string Variant::name() const {
 
 std::vector<std::pair<std::string, std::vector<std::string>>> read_csv(const fs::path &file) {
   std::ifstream in(file);
-  if (!in) throw std::runtime_error("cannot read " + file.string());
+  if (!in)
+    throw std::runtime_error("cannot read " + file.string());
   std::vector<std::pair<std::string, std::vector<std::string>>> cols;
   std::string line;
   bool header = true;
   while (std::getline(in, line)) {
-    if (line.empty() || line[0] == '#') continue;
+    if (line.empty() || line[0] == '#')
+      continue;
     std::stringstream ss(line);
     std::string cell;
     std::size_t k = 0;
@@ -62,7 +68,8 @@ std::vector<double> column(const std::vector<std::pair<std::string, std::vector<
   for (auto &[n, v] : t)
     if (n == name) {
       std::vector<double> out;
-      for (auto &s : v) out.push_back(std::stod(s));
+      for (auto &s : v)
+        out.push_back(std::stod(s));
       return out;
     }
   throw std::runtime_error("no column " + name);
@@ -70,8 +77,10 @@ std::vector<double> column(const std::vector<std::pair<std::string, std::vector<
 
 /// Linear interpolation of (x, y) at xq (x increasing).
 double interp(const std::vector<double> &x, const std::vector<double> &y, double xq) {
-  if (xq <= x.front()) return y.front();
-  if (xq >= x.back()) return y.back();
+  if (xq <= x.front())
+    return y.front();
+  if (xq >= x.back())
+    return y.back();
   const auto it = std::upper_bound(x.begin(), x.end(), xq);
   const std::size_t k = static_cast<std::size_t>(it - x.begin());
   const double w = (xq - x[k - 1]) / (x[k] - x[k - 1]);
@@ -97,7 +106,8 @@ Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::pa
   r.dir = work / (name + "_" + tag + "_" + v.name());
   fs::remove_all(r.dir);
   fs::create_directories(r.dir);
-  if (v.threads > 0) omp_set_num_threads(v.threads);
+  if (v.threads > 0)
+    omp_set_num_threads(v.threads);
   const auto t0 = std::chrono::steady_clock::now();
   sph::SnapshotMeta meta;
   meta.dx = r.c.dx;
@@ -142,7 +152,8 @@ template <int D> double pressure_l2(const fs::path &snap, double rho0, double g,
   sph::read_snapshot(snap, ps, m);
   double num = 0, den = 0;
   for (std::size_t i = 0; i < ps.size(); ++i) {
-    if (ps.kind_of(i) != sph::Kind::fluid) continue;
+    if (ps.kind_of(i) != sph::Kind::fluid)
+      continue;
     const double ref = rho0 * g * (level - ps.pos[D - 1][i]);
     num += (ps.p[i] - ref) * (ps.p[i] - ref);
     den += ref * ref;
@@ -186,7 +197,8 @@ Result dam_break_martin_moyce(int n, const Variant &v, const fs::path &work) {
   double sum = 0, worst = 0;
   int cnt = 0;
   for (std::size_t k = 0; k < Tr.size(); ++k) {
-    if (Tr[k] > T.back()) continue;
+    if (Tr[k] > T.back())
+      continue;
     const double e = std::abs(interp(T, Z, Tr[k]) - Zr[k]) / Zr[k];
     sum += e;
     worst = std::max(worst, e);
@@ -212,7 +224,8 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
   {
     std::ofstream out(r.dir / "P1.csv");
     out << "T,p_over_rho_g_H\n";
-    for (std::size_t k = 0; k < T.size(); ++k) out << T[k] << "," << P[k] << "\n";
+    for (std::size_t k = 0; k < T.size(); ++k)
+      out << T[k] << "," << P[k] << "\n";
   }
   const auto ref =
       read_csv(data_dir() / "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
@@ -222,7 +235,8 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
                       double b) {
     double s = 0;
     const int m = 200;
-    for (int k = 0; k < m; ++k) s += interp(x, y, a + (b - a) * (k + 0.5) / m);
+    for (int k = 0; k < m; ++k)
+      s += interp(x, y, a + (b - a) * (k + 0.5) / m);
     return s / m;
   };
   const double sim = mean_over(T, P, 2.7, 3.1), exp = mean_over(Tr, Pr, 2.7, 3.1);
@@ -255,7 +269,8 @@ Result standing_wave(int n, const Variant &v, const fs::path &work) {
       zc.push_back(t[i - 1] + (t[i] - t[i - 1]) * a / (a - b));
   }
   double T_sim = NAN;
-  if (zc.size() >= 3) T_sim = 2 * (zc.back() - zc.front()) / double(zc.size() - 1);
+  if (zc.size() >= 3)
+    T_sim = 2 * (zc.back() - zc.front()) / double(zc.size() - 1);
   // Damping: log of successive extreme amplitudes against time.
   std::vector<double> ta, la;
   for (std::size_t c = 0; c + 1 < zc.size(); ++c) {
@@ -283,7 +298,9 @@ Result standing_wave(int n, const Variant &v, const fs::path &work) {
     gamma = -(m * stl - st * sl) / (m * stt - st * st);
   }
   res.errors = {{"period_rel", std::abs(T_sim - T_lin) / T_lin}};
-  res.figures = {{"period_sim_s", T_sim}, {"period_linear_s", T_lin}, {"damping_rate_per_s", gamma},
+  res.figures = {{"period_sim_s", T_sim},
+                 {"period_linear_s", T_lin},
+                 {"damping_rate_per_s", gamma},
                  {"crossings", double(zc.size())}};
   return res;
 }
@@ -292,10 +309,12 @@ void append_csv(const fs::path &csv, const Result &r) {
   const bool fresh = !fs::exists(csv);
   std::ofstream out(csv, std::ios::app);
   out.precision(6);
-  if (fresh) out << "scene,variant,resolution,dx,particles,steps,wall_s,error_name,error,figures\n";
+  if (fresh)
+    out << "scene,variant,resolution,dx,particles,steps,wall_s,error_name,error,figures\n";
   std::string figs;
   for (auto &[k, v] : r.figures) {
-    if (!figs.empty()) figs += ';';
+    if (!figs.empty())
+      figs += ';';
     figs.append(k).append("=").append(std::to_string(v));
   }
   for (auto &[name, err] : r.errors)

@@ -25,7 +25,7 @@ struct Result {
   std::size_t particles = 0;
   long long steps = 0;
   double wall_s = 0;
-  std::vector<std::pair<std::string, double>> errors; // name -> value (first is the main one)
+  std::vector<std::pair<std::string, double>> errors;  // name -> value (first is the main one)
   std::vector<std::pair<std::string, double>> figures; // other measured numbers
 };
 

@@ -42,7 +42,8 @@ static void plot_buchner(const fs::path &dir, const fs::path &run_dir, const fs:
     << "set xlabel 't sqrt(g/H)'\nset ylabel 'p / (rho g H)'\nset grid\nset xrange [0:4.2]\n"
     << "set title 'Buchner dam break, sensor P1 (y = 0.16 m)'\n"
     << "plot '" << ref.string() << "' using 1:2 every ::1 with points pt 7 title 'experiment',"
-    << " '" << (run_dir / "P1.csv").string() << "' using 1:2 every ::1 with lines lw 2 title 'SPH'\n";
+    << " '" << (run_dir / "P1.csv").string()
+    << "' using 1:2 every ::1 with lines lw 2 title 'SPH'\n";
   g.close();
   if (std::system(("gnuplot '" + gp.string() + "' 2>/dev/null").c_str()) != 0)
     std::fprintf(stderr, "gnuplot failed for the P1 plot\n");
@@ -53,9 +54,12 @@ int main(int argc, char **argv) {
   std::string only;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
-    if (a == "--out") out = argv[i + 1];
-    else if (a == "--scene") only = argv[i + 1];
-    else if (a == "--threads") omp_set_num_threads(std::atoi(argv[i + 1]));
+    if (a == "--out")
+      out = argv[i + 1];
+    else if (a == "--scene")
+      only = argv[i + 1];
+    else if (a == "--threads")
+      omp_set_num_threads(std::atoi(argv[i + 1]));
     else {
       std::fprintf(stderr, "usage: verification_study [--out DIR] [--scene NAME] [--threads N]\n");
       return 2;
@@ -63,7 +67,8 @@ int main(int argc, char **argv) {
   }
   const fs::path work = out / "runs";
   auto run = [&](const std::string &scene, auto &&fn) {
-    if (!only.empty() && only != scene) return;
+    if (!only.empty() && only != scene)
+      return;
     const fs::path dir = out / scene;
     fs::create_directories(dir);
     fs::remove(dir / "work_precision.csv");
@@ -82,23 +87,29 @@ int main(int argc, char **argv) {
       rk4_h15{sph::Integrator::rk4, 1.5};
 
   run("still_water_2d", [&](const fs::path &d) {
-    for (int n : {40, 60, 80}) report(d, verify::still_water(2, n, rk4, work));
+    for (int n : {40, 60, 80})
+      report(d, verify::still_water(2, n, rk4, work));
   });
   run("still_water_3d", [&](const fs::path &d) {
-    for (int n : {20, 30, 40}) report(d, verify::still_water(3, n, rk4_h15, work));
+    for (int n : {20, 30, 40})
+      report(d, verify::still_water(3, n, rk4_h15, work));
   });
   run("dam_break_martin_moyce_2d", [&](const fs::path &d) {
     for (const Variant &v : {rk4, sym, rk4_h15})
-      for (int n : {50, 75, 100}) report(d, verify::dam_break_martin_moyce(n, v, work));
+      for (int n : {50, 75, 100})
+        report(d, verify::dam_break_martin_moyce(n, v, work));
   });
   run("dam_break_buchner_2d", [&](const fs::path &d) {
     for (const Variant &v : {rk4, sym, rk4_h15})
-      for (int n : {100, 150, 200}) report(d, verify::dam_break_buchner(n, v, work));
+      for (int n : {100, 150, 200})
+        report(d, verify::dam_break_buchner(n, v, work));
     plot_buchner(d, work / "dam_break_buchner_2d_n200_rk4_h2",
-                 verify::data_dir() / "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
+                 verify::data_dir() /
+                     "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
   });
   run("standing_wave_2d", [&](const fs::path &d) {
-    for (int n : {20, 40, 80}) report(d, verify::standing_wave(n, rk4, work));
+    for (int n : {20, 40, 80})
+      report(d, verify::standing_wave(n, rk4, work));
   });
   return 0;
 }
