@@ -103,7 +103,12 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
           depth = std::min({depth, x[d] - c.obstacles[o].min[d], c.obstacles[o].max[d] - x[d]});
         obstacle_shell = depth < layers * dx;
       }
-    if (!in_tank) { // tank wall
+    // Lattice sites above an open top (the tank height need not be a whole number of dx) are
+    // air, not wall.
+    const bool above_open_top = c.tank && c.tank->open_top && x[D - 1] > c.tank->max[D - 1];
+    if (above_open_top) {
+      // nothing
+    } else if (!in_tank) { // tank wall
       const double p = hydrostatic(x);
       const Real rho = Real(rho0 + p / (c0 * c0));
       ps.add(xr, Kind::ghost, rho, Real(p), Real(rho * vol), 1);

@@ -7,6 +7,7 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -76,7 +77,15 @@ int main(int argc, char **argv) {
     plot(dir, scene);
     std::printf("%s: %s\n", scene.c_str(), (dir / "work_precision.csv").c_str());
   };
-  auto report = [](const fs::path &dir, const verify::Result &r) {
+  auto report = [](const fs::path &dir, auto &&make) {
+    verify::Result r;
+    try {
+      r = make();
+    } catch (const std::exception &e) {
+      std::printf("  run failed: %s\n", e.what());
+      std::fflush(stdout);
+      return;
+    }
     verify::append_csv(dir / "work_precision.csv", r);
     std::printf("  %-28s %-16s n=%-4d particles=%-7zu steps=%-6lld wall=%8.1fs  %s=%.4g\n",
                 r.scene.c_str(), r.variant.c_str(), r.resolution, r.particles, r.steps, r.wall_s,
@@ -88,28 +97,28 @@ int main(int argc, char **argv) {
 
   run("still_water_2d", [&](const fs::path &d) {
     for (int n : {40, 60, 80})
-      report(d, verify::still_water(2, n, rk4, work));
+      report(d, [&] { return verify::still_water(2, n, rk4, work); });
   });
   run("still_water_3d", [&](const fs::path &d) {
     for (int n : {20, 30, 40})
-      report(d, verify::still_water(3, n, rk4_h15, work));
+      report(d, [&] { return verify::still_water(3, n, rk4_h15, work); });
   });
   run("dam_break_martin_moyce_2d", [&](const fs::path &d) {
     for (const Variant &v : {rk4, sym, rk4_h15})
       for (int n : {50, 75, 100})
-        report(d, verify::dam_break_martin_moyce(n, v, work));
+        report(d, [&] { return verify::dam_break_martin_moyce(n, v, work); });
   });
   run("dam_break_buchner_2d", [&](const fs::path &d) {
     for (const Variant &v : {rk4, sym, rk4_h15})
       for (int n : {100, 150, 200})
-        report(d, verify::dam_break_buchner(n, v, work));
+        report(d, [&] { return verify::dam_break_buchner(n, v, work); });
     plot_buchner(d, work / "dam_break_buchner_2d_n200_rk4_h2",
                  verify::data_dir() /
                      "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
   });
   run("standing_wave_2d", [&](const fs::path &d) {
     for (int n : {20, 40, 80})
-      report(d, verify::standing_wave(n, rk4, work));
+      report(d, [&] { return verify::standing_wave(n, rk4, work); });
   });
   return 0;
 }
