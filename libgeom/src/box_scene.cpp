@@ -144,6 +144,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
     if (d == D)
       break;
   }
+  ps.shrink_to_fit();
   if (report)
     *report = rep;
   return ps;

@@ -71,6 +71,12 @@ template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool>
     const bool viscous = fluid || (ps.body[i] < body_no_slip.size() && body_no_slip[ps.body[i]]);
     ps.visc_weight[i] = viscous ? Real(1) : Real(0);
   }
+  std::uint32_t count = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    ps.fluid_prefix[i] = count;
+    count += is_fluid_like(ps.kind[i]);
+  }
+  ps.fluid_prefix[n] = count;
 }
 
 // Adami et al. (2012): p_g = (sum_f p_f W_gf + g . sum_f rho_f (r_g - r_f) W_gf) / sum_f W_gf,
@@ -99,9 +105,22 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     const Real *__restrict pj = p, *__restrict rhoj = rho, *__restrict wfj_ = wf;
     const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
     const Real *__restrict u0 = U[0], *__restrict u1 = U[1], *__restrict u2 = U[D - 1];
+    // Ghosts deep inside a solid have no fluid in reach: the prefix count of fluid-like particles
+    // over the sorted store tells it per neighbour row in O(1).
+    bool fluid_near = false;
+    for (int r = 0; r < nr; ++r)
+      fluid_near = fluid_near || ps.fluid_prefix[rows[r].end] > ps.fluid_prefix[rows[r].begin];
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost))
         continue;
+      if (!fluid_near) {
+        p[i] = 0;
+        ps.rho[i] = rho0;
+        if (no_slip && vw[i] > Real(0))
+          for (int d = 0; d < D; ++d)
+            ps.vel[d][i] = 0;
+        continue;
+      }
       const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0);
       Real sw = 0, sp = 0, srx = 0, sry = 0, srz = 0, sux = 0, suy = 0, suz = 0;
       for (int r = 0; r < nr; ++r) {

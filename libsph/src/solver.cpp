@@ -20,6 +20,10 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   if (c.dimension != D)
     throw CaseError(c.file.string() + ": scene.dimension is " + std::to_string(c.dimension) +
                     " but the particles are " + std::to_string(D) + "D");
+  if (c.kinematic_viscosity > 0)
+    throw CaseError(c.file.string() +
+                    ": fluid.kinematic_viscosity: the laminar viscosity term is not implemented "
+                    "yet; remove the key (the model is inviscid with the Eq. 5 stabiliser)");
   phy_.rho0 = c.density;
   phy_.c0 = sound_speed(c);
   phy_.h = c.h_over_dx * c.dx;

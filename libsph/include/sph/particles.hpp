@@ -67,6 +67,7 @@ public:
   std::array<std::vector<Real>, D> normal;   // -sum grad W V, points out of the fluid
   std::vector<Real> fluid_weight;            // 1: fluid or buffer particle, 0: ghost
   std::vector<Real> visc_weight;             // 1: viscous pair with this particle, 0: free slip
+  std::vector<std::uint32_t> fluid_prefix;   // fluid-like particles before index i (N + 1)
   // Integrator stage storage
   std::array<std::vector<Real>, D> vel0, pos0, pos_sum, vel_sum;
   std::vector<Real> rho0, rho_sum;
@@ -96,6 +97,11 @@ public:
   void resize(std::size_t n) {
     for_each_state_field([n](auto &v) { v.resize(n); });
     resize_work(n);
+  }
+
+  /// Releases spare capacity (after a fill that grew the fields one particle at a time).
+  void shrink_to_fit() {
+    for_each_state_field([](auto &v) { v.shrink_to_fit(); });
   }
 
   void reserve(std::size_t n) {
@@ -173,6 +179,7 @@ private:
       f(v);
     f(fluid_weight);
     f(visc_weight);
+    f(fluid_prefix);
     for (auto &v : pos0)
       f(v);
     for (auto &v : vel0)
@@ -199,6 +206,7 @@ private:
     sz(lambda, n);
     sz(fluid_weight, n);
     sz(visc_weight, n);
+    sz(fluid_prefix, n + 1);
     const std::size_t nfs = layout_.free_surface ? n : 0;
     sz(surface, nfs);
     for (auto &v : normal)
