@@ -46,19 +46,18 @@ template <int D> bool CellGrid<D>::inside(const std::array<Real, D> &x) const {
 
 template <int D> void CellGrid<D>::sort(ParticleStore<D> &ps) {
   const std::size_t n = ps.size();
-  cell_index_.resize(n);
   order_.resize(n);
-#pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < n; ++i) {
+  auto cell_of_particle = [&](std::size_t i) {
     std::array<Real, D> x;
     for (int d = 0; d < D; ++d)
       x[d] = ps.pos[d][i];
-    cell_index_[i] = static_cast<std::uint32_t>(cell_of(x));
-  }
-  // Counting sort, stable: the order depends only on positions, never on threads.
+    return cell_of(x);
+  };
+  // Counting sort, stable: the order depends only on positions, never on threads. The cell of
+  // a particle is computed twice rather than stored (4 bytes per particle saved).
   std::fill(count_.begin(), count_.end(), 0u);
   for (std::size_t i = 0; i < n; ++i)
-    ++count_[cell_index_[i]];
+    ++count_[cell_of_particle(i)];
   std::uint32_t acc = 0;
   for (std::size_t c = 0; c < count_.size(); ++c) {
     cell_start_[c] = acc;
@@ -67,8 +66,36 @@ template <int D> void CellGrid<D>::sort(ParticleStore<D> &ps) {
   }
   cell_start_[count_.size()] = acc;
   for (std::size_t i = 0; i < n; ++i)
-    order_[count_[cell_index_[i]]++] = static_cast<std::uint32_t>(i);
+    order_[count_[cell_of_particle(i)]++] = static_cast<std::uint32_t>(i);
   ps.permute(order_, tmp_);
+  // Fluid-like particles per cell, as a prefix over cells.
+  fluid_before_.resize(count_.size() + 1);
+  std::uint32_t fluid = 0;
+  for (std::size_t c = 0; c < count_.size(); ++c) {
+    fluid_before_[c] = fluid;
+    for (std::uint32_t i = cell_start_[c]; i < cell_start_[c + 1]; ++i)
+      fluid += ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost);
+  }
+  fluid_before_[count_.size()] = fluid;
+}
+
+template <int D> bool CellGrid<D>::fluid_in_reach(std::size_t c) const {
+  std::array<int, D> k;
+  std::size_t r = c;
+  for (int d = 0; d < D; ++d) {
+    k[d] = static_cast<int>(r % static_cast<std::size_t>(n_[d]));
+    r /= static_cast<std::size_t>(n_[d]);
+  }
+  const int x0 = std::max(k[0] - 1, 0), x1 = std::min(k[0] + 1, n_[0] - 1);
+  const int z0 = D == 3 ? std::max(k[D - 1] - 1, 0) : 0;
+  const int z1 = D == 3 ? std::min(k[D - 1] + 1, n_[D - 1] - 1) : 0;
+  for (int z = z0; z <= z1; ++z)
+    for (int y = std::max(k[1] - 1, 0); y <= std::min(k[1] + 1, n_[1] - 1); ++y) {
+      const std::size_t row = (static_cast<std::size_t>(z) * (D == 3 ? n_[1] : 1) + y) * n_[0];
+      if (fluid_before_[row + x1 + 1] > fluid_before_[row + x0])
+        return true;
+    }
+  return false;
 }
 
 template <int D> int CellGrid<D>::neighbour_rows(std::size_t c, IndexRange *out) const {

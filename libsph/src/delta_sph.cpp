@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <type_traits>
 
 namespace sph {
 
@@ -18,7 +19,10 @@ template <int D, class Body> void for_each_cell(const CellGrid<D> &grid, Body &&
       continue;
     IndexRange rows[CellGrid<D>::rows];
     const int nr = grid.neighbour_rows(static_cast<std::size_t>(c), rows);
-    body(cr, rows, nr);
+    if constexpr (std::is_invocable_v<Body, IndexRange, const IndexRange *, int, std::size_t>)
+      body(cr, rows, nr, static_cast<std::size_t>(c));
+    else
+      body(cr, rows, nr);
   }
 }
 
@@ -71,12 +75,6 @@ template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool>
     const bool viscous = fluid || (ps.body[i] < body_no_slip.size() && body_no_slip[ps.body[i]]);
     ps.visc_weight[i] = viscous ? Real(1) : Real(0);
   }
-  std::uint32_t count = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    ps.fluid_prefix[i] = count;
-    count += is_fluid_like(ps.kind[i]);
-  }
-  ps.fluid_prefix[n] = count;
 }
 
 // Adami et al. (2012): p_g = (sum_f p_f W_gf + g . sum_f rho_f (r_g - r_f) W_gf) / sum_f W_gf,
@@ -99,17 +97,14 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
   const Real *vw = ps.visc_weight.data();
   (void)vw_body;
 
-  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr, std::size_t cell) {
     // Loop constants as locals, so that the vectoriser sees them as invariant.
     const Real s2_l = s2, a_l = a, inv_h_l = inv_h;
     const Real *__restrict pj = p, *__restrict rhoj = rho, *__restrict wfj_ = wf;
     const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
     const Real *__restrict u0 = U[0], *__restrict u1 = U[1], *__restrict u2 = U[D - 1];
-    // Ghosts deep inside a solid have no fluid in reach: the prefix count of fluid-like particles
-    // over the sorted store tells it per neighbour row in O(1).
-    bool fluid_near = false;
-    for (int r = 0; r < nr; ++r)
-      fluid_near = fluid_near || ps.fluid_prefix[rows[r].end] > ps.fluid_prefix[rows[r].begin];
+    // Ghosts deep inside a solid have no fluid in reach (the grid counts fluid per cell).
+    const bool fluid_near = grid.fluid_in_reach(cell);
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost))
         continue;
@@ -174,8 +169,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
 // kernel), raw gradient G_i = sum_j (rho_j - rho_i) grad_i W_ij V_j, and <grad rho>^L = B^-1 G.
 // lambda_i is B's smallest eigenvalue (Marrone et al. 2010), the normal -sum grad_i W_ij V_j.
 template <int D>
-void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
-                      bool with_surface) {
+void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
   const Real *X[D];
   for (int d = 0; d < D; ++d)
     X[d] = ps.pos[d].data();
@@ -196,10 +190,9 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
       }
       const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0), ri = rho[i];
       Real bxx = 0, bxy = 0, bxz = 0, byy = 0, byz = 0, bzz = 0, gx = 0, gy = 0, gz = 0;
-      Real nx = 0, ny = 0, nz = 0;
       for (int r = 0; r < nr; ++r) {
         const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
-#pragma omp simd reduction(+ : bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz, nx, ny, nz)
+#pragma omp simd reduction(+ : bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz)
         for (std::ptrdiff_t j = b; j < e; ++j) {
           const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji = r_j - r_i
           Real r2 = rx * rx + ry * ry, rz = 0;
@@ -217,14 +210,11 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
           const Real dr = (rhoj[j] - ri) * fv;
           gx -= dr * rx;
           gy -= dr * ry;
-          nx += fv * rx;
-          ny += fv * ry;
           if constexpr (D == 3) {
             bxz -= fv * rx * rz;
             byz -= fv * ry * rz;
             bzz -= fv * rz * rz;
             gz -= dr * rz;
-            nz += fv * rz;
           }
         }
       }
@@ -261,14 +251,33 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
         }
       }
       ps.lambda[i] = Real(lam);
-      if (with_surface) {
-        ps.normal[0][i] = nx;
-        ps.normal[1][i] = ny;
-        if constexpr (D == 3)
-          ps.normal[2][i] = nz;
-      }
     }
   });
+}
+
+// The normal -sum_j grad_i W_ij V_j over all neighbours (fluid and ghost); it points out of the
+// fluid. Computed on demand for the few candidates of the scan-region test, not stored.
+template <int D>
+std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                                   const WendlandC2<D> &kernel, std::size_t i) {
+  IndexRange rows[CellGrid<D>::rows];
+  std::array<Real, D> xi, n{};
+  for (int d = 0; d < D; ++d)
+    xi[d] = ps.pos[d][i];
+  const int nr = grid.neighbour_rows_of_point(xi, rows);
+  for (int r = 0; r < nr; ++r)
+    for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+      std::array<Real, D> rji;
+      Real r2 = 0;
+      for (int d = 0; d < D; ++d) {
+        rji[d] = ps.pos[d][j] - xi[d];
+        r2 += rji[d] * rji[d];
+      }
+      const Real fv = kernel.F(r2) * ps.mass[j] / ps.rho[j];
+      for (int d = 0; d < D; ++d)
+        n[d] += fv * rji[d];
+    }
+  return n;
 }
 
 // Marrone et al. (2010): lambda < 0.2 is free surface, lambda > 0.75 interior; in between the
@@ -290,9 +299,10 @@ void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC
         ps.surface[i] = lam < lambda_surface;
         continue;
       }
+      const std::array<Real, D> nrm = surface_normal(ps, grid, kernel, i);
       Real n[D], xi[D], nn = 0;
       for (int d = 0; d < D; ++d) {
-        n[d] = ps.normal[d][i];
+        n[d] = nrm[d];
         xi[d] = ps.pos[d][i];
         nn += n[d] * n[d];
       }
@@ -450,7 +460,9 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   template void ghost_pressure<D>(ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &,  \
                                   const Physics &);                                                \
   template void density_gradient<D>(ParticleStore<D> &, const CellGrid<D> &,                       \
-                                    const WendlandC2<D> &, bool);                                  \
+                                    const WendlandC2<D> &);                                        \
+  template std::array<Real, D> surface_normal<D>(const ParticleStore<D> &, const CellGrid<D> &,    \
+                                                 const WendlandC2<D> &, std::size_t);              \
   template void free_surface<D>(ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &);   \
   template RateBounds continuity_momentum<D>(ParticleStore<D> &, const CellGrid<D> &,              \
                                              const WendlandC2<D> &, const Physics &);

@@ -108,7 +108,7 @@ template <int D> void Solver<D>::evaluate(bool first_stage) {
     ghost_pressure(ps_, grid_, kernel_, phy_);
   const bool surface = first_stage && feat_.free_surface;
   if (feat_.density_diffusion || surface)
-    density_gradient(ps_, grid_, kernel_, surface);
+    density_gradient(ps_, grid_, kernel_);
   if (surface)
     free_surface(ps_, grid_, kernel_);
   bounds_ = continuity_momentum(ps_, grid_, kernel_, phy_);

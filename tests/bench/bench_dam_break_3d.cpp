@@ -68,12 +68,9 @@ Scene make_scene() {
   return s;
 }
 
-/// Bytes held by the cell grid: cell_start (cells + 1) and count (cells) as uint32, and per
-/// particle the cell index, the permutation and the 4-byte-per-particle permutation buffer.
-/// Computed from the grid's layout (cell_grid.hpp) because its vectors are private.
-double grid_bytes(const sph::CellGrid<D> &grid, std::size_t n) {
-  return double(2 * grid.cell_count() + 1) * sizeof(std::uint32_t) +
-         double(n) * 3 * sizeof(std::uint32_t);
+/// Bytes held by the cell grid (its own count of its tables and sort buffers).
+template <int D> double grid_bytes(const sph::CellGrid<D> &grid, std::size_t) {
+  return double(grid.bytes());
 }
 
 double peak_rss_bytes() {
@@ -238,7 +235,7 @@ void BM_Pass(benchmark::State &state, Pass pass) {
     case Pass::refresh: solver.refresh(); break;
     case Pass::eos: sph::equation_of_state(ps, phy); break;
     case Pass::ghost_pressure: sph::ghost_pressure(ps, grid, kernel, phy); break;
-    case Pass::density_gradient: sph::density_gradient(ps, grid, kernel, true); break;
+    case Pass::density_gradient: sph::density_gradient(ps, grid, kernel); break;
     case Pass::free_surface: sph::free_surface(ps, grid, kernel); break;
     }
     benchmark::ClobberMemory();

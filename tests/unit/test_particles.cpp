@@ -170,7 +170,6 @@ template <int D> void check_compact() {
   EXPECT_EQ(ps.rho_sum.size(), kept);
   for (int d = 0; d < D; ++d) {
     EXPECT_EQ(ps.acc[d].size(), kept);
-    EXPECT_EQ(ps.normal[d].size(), kept);
     EXPECT_EQ(ps.pos_sum[d].size(), kept);
     EXPECT_EQ(ps.vel0[d].size(), kept);
   }
@@ -210,7 +209,6 @@ template <int D> void check_layout() {
     EXPECT_TRUE(ps.pos_sum[d].empty());
     EXPECT_TRUE(ps.vel_sum[d].empty());
     EXPECT_TRUE(ps.pos0[d].empty());
-    EXPECT_TRUE(ps.normal[d].empty());
   }
   const std::size_t b_symp = ps.bytes();
 
@@ -225,11 +223,10 @@ template <int D> void check_layout() {
     EXPECT_EQ(ps.pos_sum[d].size(), n);
     EXPECT_EQ(ps.vel_sum[d].size(), n);
     EXPECT_EQ(ps.pos0[d].size(), n);
-    EXPECT_EQ(ps.normal[d].size(), n);
   }
   const std::size_t b_rk = ps.bytes();
-  // pos0, pos_sum, vel_sum (3 D reals), rho_sum (1 real), normal (D reals), surface (1 byte).
-  EXPECT_GE(b_rk - b_symp, n * ((4 * D + 1) * sizeof(Real) + 1));
+  // pos0, pos_sum, vel_sum (3 D reals), rho_sum (1 real), surface (1 byte).
+  EXPECT_GE(b_rk - b_symp, n * ((3 * D + 1) * sizeof(Real) + 1));
 
   // Switching back releases the memory (bytes() counts capacity).
   ps.set_layout(symp);
@@ -237,7 +234,6 @@ template <int D> void check_layout() {
   EXPECT_EQ(ps.surface.capacity(), 0u);
   for (int d = 0; d < D; ++d) {
     EXPECT_EQ(ps.pos_sum[d].capacity(), 0u);
-    EXPECT_EQ(ps.normal[d].capacity(), 0u);
   }
   EXPECT_EQ(ps.bytes(), b_symp);
 

@@ -268,7 +268,7 @@ template <int D> struct LatticeBlock {
 template <int D> void check_density_gradient(int n, double h_over_dx, std::array<double, 3> gc) {
   const double dx = 0.01, rho0 = 1000;
   LatticeBlock<D> b(n, dx, h_over_dx, gc);
-  sph::density_gradient(b.ps, b.grid, b.kernel, true);
+  sph::density_gradient(b.ps, b.grid, b.kernel);
   const double support = b.kernel.support;
   double gnorm = 0;
   for (int d = 0; d < D; ++d)
@@ -290,9 +290,10 @@ template <int D> void check_density_gradient(int n, double h_over_dx, std::array
       ++top;
       max_top_lam = std::max(max_top_lam, double(b.ps.lambda[i]));
       // The normal -sum grad W V points out of the fluid, here up.
-      EXPECT_GT(b.ps.normal[D - 1][i], 0.0f);
+      const auto nrm = sph::surface_normal(b.ps, b.grid, b.kernel, i);
+      EXPECT_GT(nrm[D - 1], 0.0f);
       for (int d = 0; d < D - 1; ++d)
-        EXPECT_LT(std::abs(b.ps.normal[d][i]), 1e-3f * b.ps.normal[D - 1][i]);
+        EXPECT_LT(std::abs(nrm[d]), 1e-3f * nrm[D - 1]);
     }
   }
   ASSERT_GT(interior, 10u);
@@ -332,7 +333,7 @@ template <int D> void check_jittered_gradient(int n, double h_over_dx, std::arra
     b.ps.mass[i] = Real(double(b.ps.rho[i]) * std::pow(dx, D) * (1 + 0.2 * jitter(rng) / dx));
   }
   b.grid.sort(b.ps);
-  sph::density_gradient(b.ps, b.grid, b.kernel, false);
+  sph::density_gradient(b.ps, b.grid, b.kernel);
   double gnorm = 0;
   for (int d = 0; d < D; ++d)
     gnorm += rho0 * gc[d] * rho0 * gc[d];
@@ -363,7 +364,7 @@ TEST(DensityGradient, ConstantFieldAndGhosts) {
   LatticeBlock<2> b(20, 0.01, 2.0, {0, 0, 0});
   for (std::size_t i = 0; i < b.ps.size(); i += 7)
     b.ps.kind[i] = static_cast<std::uint8_t>(Kind::ghost);
-  sph::density_gradient(b.ps, b.grid, b.kernel, false);
+  sph::density_gradient(b.ps, b.grid, b.kernel);
   for (std::size_t i = 0; i < b.ps.size(); ++i) {
     EXPECT_EQ(b.ps.grad_rho[0][i], 0.0f);
     EXPECT_EQ(b.ps.grad_rho[1][i], 0.0f);
@@ -397,7 +398,7 @@ TEST(FreeSurface, TopLayerOfRestingBlock) {
   CellGrid<2> grid;
   grid.setup({-0.2, -0.2}, {1.0, 0.8}, k.support);
   grid.sort(ps);
-  sph::density_gradient(ps, grid, k, true);
+  sph::density_gradient(ps, grid, k);
   sph::free_surface(ps, grid, k);
   const double top = s.fz1 - s.dx / 2;
   std::size_t top_count = 0, second_count = 0, deep_count = 0, low_lambda_deep = 0;
@@ -412,7 +413,7 @@ TEST(FreeSurface, TopLayerOfRestingBlock) {
       // The whole top layer, the corners at the walls included.
       EXPECT_EQ(ps.surface[i], 1) << "top layer not flagged at x = " << x;
       EXPECT_LT(ps.lambda[i], sph::lambda_interior);
-      EXPECT_GT(ps.normal[1][i], 0.0f);
+      EXPECT_GT(sph::surface_normal(ps, grid, k, i)[1], 0.0f);
       ++top_count;
     } else if (layers_down < 1.25) {
       // One layer down: lambda is ambiguous (~0.7) but the particle above fills the scan cone.

@@ -39,6 +39,10 @@ public:
   /// Cell of a point (clamped to the grid).
   std::size_t cell_of(const std::array<Real, D> &x) const;
 
+  /// True when a fluid-like (non-ghost) particle lies in the neighbour rows of cell c; counted
+  /// per cell at each sort.
+  bool fluid_in_reach(std::size_t c) const;
+
   /// Neighbour rows around an arbitrary point.
   int neighbour_rows_of_point(const std::array<Real, D> &x, IndexRange *out) const {
     return neighbour_rows(cell_of(x), out);
@@ -46,15 +50,23 @@ public:
 
   bool inside(const std::array<Real, D> &x) const;
 
+  /// Bytes held by the grid (cell tables and the sort's work arrays).
+  std::size_t bytes() const {
+    return (cell_start_.capacity() + fluid_before_.capacity() + order_.capacity() +
+            count_.capacity()) *
+               sizeof(std::uint32_t) +
+           tmp_.capacity();
+  }
+
 private:
   std::array<double, D> lo_{}, hi_{};
   double cell_ = 1, inv_cell_ = 1;
   std::array<int, D> n_{};
-  std::vector<std::uint32_t> cell_start_; // size cells+1
-  std::vector<std::uint32_t> cell_index_; // per particle, work
-  std::vector<std::uint32_t> order_;      // permutation, work
-  std::vector<std::uint32_t> count_;      // work
-  std::vector<std::byte> tmp_;            // permutation buffer
+  std::vector<std::uint32_t> cell_start_;   // size cells+1
+  std::vector<std::uint32_t> fluid_before_; // fluid-like particles in cells before c (cells+1)
+  std::vector<std::uint32_t> order_;        // permutation, work
+  std::vector<std::uint32_t> count_;        // work
+  std::vector<std::byte> tmp_;              // permutation buffer
 };
 
 } // namespace sph

@@ -4,8 +4,8 @@
 //   equation_of_state        p_i = c0^2 (rho_i - rho0)                                   Eq. 1/3
 //   ghost_pressure           fixed ghost particles: Shepard pressure with the hydrostatic
 //                            correction, density from the EOS (Adami et al. 2012)       Sec. 2.2
-//   density_gradient         renormalised gradient <grad rho>^L, renormalisation matrix's
-//                            smallest eigenvalue lambda and the surface normal
+//   density_gradient         renormalised gradient <grad rho>^L and the renormalisation matrix's
+//                            smallest eigenvalue lambda
 //   free_surface             Marrone et al. (2010) detection, needed by Eq. 6
 //   continuity_momentum      continuity + density diffusion (Eq. 4), pressure with the
 //                            negative-pressure treatment (Eq. 6), artificial viscosity (Eq. 5)
@@ -48,8 +48,12 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
                     const Physics &phy);
 
 template <int D>
-void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
-                      bool with_surface);
+void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel);
+
+/// Free-surface normal of particle i, -sum_j grad_i W_ij V_j (points out of the fluid).
+template <int D>
+std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                                   const WendlandC2<D> &kernel, std::size_t i);
 
 template <int D>
 void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel);

@@ -40,7 +40,7 @@ constexpr std::string_view kind_name(Kind k) {
 struct WorkLayout {
   bool stage_start = false;  // velocity and density at the step start (both integrators)
   bool stage_sum = false;    // RK4: position at step start and the weighted sums of the rates
-  bool free_surface = false; // free-surface flag (Eq. 6) and kernel-gradient normal
+  bool free_surface = false; // free-surface flag (Eq. 6)
 };
 
 template <int D> class ParticleStore {
@@ -64,10 +64,8 @@ public:
   std::array<std::vector<Real>, D> grad_rho; // renormalised density gradient <grad rho>^L
   std::vector<Real> lambda;                  // smallest eigenvalue of the renormalisation matrix
   std::vector<std::uint8_t> surface;         // 1: free-surface particle (Omega_Fs of Eq. 6)
-  std::array<std::vector<Real>, D> normal;   // -sum grad W V, points out of the fluid
   std::vector<Real> fluid_weight;            // 1: fluid or buffer particle, 0: ghost
   std::vector<Real> visc_weight;             // 1: viscous pair with this particle, 0: free slip
-  std::vector<std::uint32_t> fluid_prefix;   // fluid-like particles before index i (N + 1)
   // Integrator stage storage
   std::array<std::vector<Real>, D> vel0, pos0, pos_sum, vel_sum;
   std::vector<Real> rho0, rho_sum;
@@ -175,11 +173,8 @@ private:
       f(v);
     f(lambda);
     f(surface);
-    for (auto &v : normal)
-      f(v);
     f(fluid_weight);
     f(visc_weight);
-    f(fluid_prefix);
     for (auto &v : pos0)
       f(v);
     for (auto &v : vel0)
@@ -206,11 +201,8 @@ private:
     sz(lambda, n);
     sz(fluid_weight, n);
     sz(visc_weight, n);
-    sz(fluid_prefix, n + 1);
     const std::size_t nfs = layout_.free_surface ? n : 0;
     sz(surface, nfs);
-    for (auto &v : normal)
-      sz(v, nfs);
     const std::size_t n0 = layout_.stage_start ? n : 0;
     for (auto &v : vel0)
       sz(v, n0);
