@@ -36,6 +36,28 @@ std::string Variant::name() const {
   return os.str();
 }
 
+std::vector<std::vector<std::string>> read_rows(const fs::path &file) {
+  std::ifstream in(file);
+  std::vector<std::vector<std::string>> rows;
+  std::string line;
+  bool header = true;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#')
+      continue;
+    if (header) {
+      header = false;
+      continue;
+    }
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ','))
+      cells.push_back(cell);
+    rows.push_back(std::move(cells));
+  }
+  return rows;
+}
+
 std::vector<std::pair<std::string, std::vector<std::string>>> read_csv(const fs::path &file) {
   std::ifstream in(file);
   if (!in)

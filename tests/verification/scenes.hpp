@@ -46,6 +46,9 @@ Result standing_wave(int n, const Variant &v, const std::filesystem::path &work)
 /// Appends result rows (one per error) to a work_precision.csv, writing the header if new.
 void append_csv(const std::filesystem::path &csv, const Result &r);
 
+/// Reads the data rows of a CSV (header and '#' lines skipped), each split at commas.
+std::vector<std::vector<std::string>> read_rows(const std::filesystem::path &file);
+
 /// Reads a CSV with a header line into named columns (lines starting with '#' skipped).
 std::vector<std::pair<std::string, std::vector<std::string>>>
 read_csv(const std::filesystem::path &file);

@@ -10,7 +10,9 @@
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
+#include <vector>
 
 #include "scenes.hpp"
 
@@ -18,18 +20,32 @@ namespace fs = std::filesystem;
 using verify::Variant;
 
 static void plot(const fs::path &dir, const std::string &scene) {
-  // gnuplot (package gnuplot-nox): error against wall time, one line per variant and error.
+  // gnuplot (package gnuplot-nox): error against wall time, one line per variant and error,
+  // each point labelled with its resolution. The series go to small files beside the CSV.
+  std::map<std::string, std::vector<std::vector<std::string>>> series; // "variant error" -> rows
+  for (auto &row : verify::read_rows(dir / "work_precision.csv"))
+    if (row.size() >= 9)
+      series[row[1] + " " + row[7]].push_back(row);
+  if (series.empty())
+    return;
   const fs::path gp = dir / "work_precision.gp";
   std::ofstream g(gp);
-  g << "set datafile separator ','\nset terminal pngcairo size 900,600 noenhanced\n"
+  g << "set terminal pngcairo size 900,600 noenhanced\n"
     << "set output '" << (dir / "work_precision.png").string() << "'\n"
     << "set logscale xy\nset xlabel 'wall time [s]'\nset ylabel 'error'\nset grid\n"
-    << "set title '" << scene << ": error against run time'\nset key outside right\n"
-    << "csv='" << (dir / "work_precision.csv").string() << "'\n"
-    << "variants=system(\"tail -n +2 '" << (dir / "work_precision.csv").string()
-    << "' | cut -d, -f2,8 | sort -u | tr '\\n' ' '\")\n"
-    << "plot for [v in variants] csv using ((strcol(2).','.strcol(8)) eq v ? $7 : 1/0):9 "
-       "with linespoints title v\n";
+    << "set title '" << scene << ": error against run time (labels: resolution)'\n"
+    << "set key outside right\nplot ";
+  int k = 0;
+  for (auto &[name, rows] : series) {
+    const fs::path dat = dir / ("series_" + std::to_string(k) + ".dat");
+    std::ofstream d(dat);
+    for (auto &r : rows)
+      d << r[6] << " " << r[8] << " " << r[2] << "\n";
+    g << (k ? ", " : "") << "'" << dat.string() << "' using 1:2 with linespoints title '" << name
+      << "', '' using 1:2:3 with labels offset 1,1 notitle";
+    ++k;
+  }
+  g << "\n";
   g.close();
   if (std::system(("gnuplot '" + gp.string() + "' 2>/dev/null").c_str()) != 0)
     std::fprintf(stderr, "gnuplot failed for %s (install gnuplot-nox)\n", scene.c_str());
@@ -53,16 +69,20 @@ static void plot_buchner(const fs::path &dir, const fs::path &run_dir, const fs:
 int main(int argc, char **argv) {
   fs::path out = "verification";
   std::string only;
+  bool plot_only = false; // redraw the PNGs from existing work_precision.csv files
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--out")
       out = argv[i + 1];
     else if (a == "--scene")
       only = argv[i + 1];
+    else if (a == "--plot-only")
+      plot_only = std::string(argv[i + 1]) == "1";
     else if (a == "--threads")
       omp_set_num_threads(std::atoi(argv[i + 1]));
     else {
-      std::fprintf(stderr, "usage: verification_study [--out DIR] [--scene NAME] [--threads N]\n");
+      std::fprintf(stderr, "usage: verification_study [--out DIR] [--scene NAME] [--threads N] "
+                           "[--plot-only 1]\n");
       return 2;
     }
   }
@@ -72,8 +92,10 @@ int main(int argc, char **argv) {
       return;
     const fs::path dir = out / scene;
     fs::create_directories(dir);
-    fs::remove(dir / "work_precision.csv");
-    fn(dir);
+    if (!plot_only) {
+      fs::remove(dir / "work_precision.csv");
+      fn(dir);
+    }
     plot(dir, scene);
     std::printf("%s: %s\n", scene.c_str(), (dir / "work_precision.csv").c_str());
   };
@@ -117,7 +139,7 @@ int main(int argc, char **argv) {
                      "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
   });
   run("standing_wave_2d", [&](const fs::path &d) {
-    for (int n : {20, 40, 80})
+    for (int n : {40, 60, 80})
       report(d, [&] { return verify::standing_wave(n, rk4, work); });
   });
   return 0;
