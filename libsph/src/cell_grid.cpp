@@ -79,7 +79,7 @@ template <int D> void CellGrid<D>::sort(ParticleStore<D> &ps) {
   fluid_before_[count_.size()] = fluid;
 }
 
-template <int D> bool CellGrid<D>::fluid_in_reach(std::size_t c) const {
+template <int D> template <class F> void CellGrid<D>::for_each_row(std::size_t c, F &&f) const {
   std::array<int, D> k;
   std::size_t r = c;
   for (int d = 0; d < D; ++d) {
@@ -92,33 +92,26 @@ template <int D> bool CellGrid<D>::fluid_in_reach(std::size_t c) const {
   for (int z = z0; z <= z1; ++z)
     for (int y = std::max(k[1] - 1, 0); y <= std::min(k[1] + 1, n_[1] - 1); ++y) {
       const std::size_t row = (static_cast<std::size_t>(z) * (D == 3 ? n_[1] : 1) + y) * n_[0];
-      if (fluid_before_[row + x1 + 1] > fluid_before_[row + x0])
-        return true;
+      if (f(row + x0, row + x1 + 1))
+        return;
     }
-  return false;
+}
+
+template <int D> bool CellGrid<D>::fluid_in_reach(std::size_t c) const {
+  bool found = false;
+  for_each_row(c, [&](std::size_t first, std::size_t end) {
+    found = fluid_before_[end] > fluid_before_[first];
+    return found;
+  });
+  return found;
 }
 
 template <int D> int CellGrid<D>::neighbour_rows(std::size_t c, IndexRange *out) const {
-  std::array<int, D> k;
-  std::size_t r = c;
-  for (int d = 0; d < D; ++d) {
-    k[d] = static_cast<int>(r % static_cast<std::size_t>(n_[d]));
-    r /= static_cast<std::size_t>(n_[d]);
-  }
-  const int x0 = std::max(k[0] - 1, 0), x1 = std::min(k[0] + 1, n_[0] - 1);
   int m = 0;
-  if constexpr (D == 2) {
-    for (int y = std::max(k[1] - 1, 0); y <= std::min(k[1] + 1, n_[1] - 1); ++y) {
-      const std::size_t row = static_cast<std::size_t>(y) * n_[0];
-      out[m++] = {cell_start_[row + x0], cell_start_[row + x1 + 1]};
-    }
-  } else {
-    for (int z = std::max(k[2] - 1, 0); z <= std::min(k[2] + 1, n_[2] - 1); ++z)
-      for (int y = std::max(k[1] - 1, 0); y <= std::min(k[1] + 1, n_[1] - 1); ++y) {
-        const std::size_t row = (static_cast<std::size_t>(z) * n_[1] + y) * n_[0];
-        out[m++] = {cell_start_[row + x0], cell_start_[row + x1 + 1]};
-      }
-  }
+  for_each_row(c, [&](std::size_t first, std::size_t end) {
+    out[m++] = {cell_start_[first], cell_start_[end]};
+    return false;
+  });
   return m;
 }
 

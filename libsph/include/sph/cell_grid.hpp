@@ -59,6 +59,10 @@ public:
   }
 
 private:
+  /// Calls f(first_cell, end_cell) for each x-row of neighbour cells of c (3 in 2D, 9 in 3D)
+  /// until f returns true.
+  template <class F> void for_each_row(std::size_t c, F &&f) const;
+
   std::array<double, D> lo_{}, hi_{};
   double cell_ = 1, inv_cell_ = 1;
   std::array<int, D> n_{};
