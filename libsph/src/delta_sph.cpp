@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <type_traits>
+#include <vector>
 
 namespace sph {
 
@@ -29,6 +31,58 @@ template <int D, class Body> void for_each_cell(const CellGrid<D> &grid, Body &&
 inline bool is_fluid_like(std::uint8_t k) {
   return k != static_cast<std::uint8_t>(Kind::ghost);
 }
+
+/// Per-thread contiguous copy of a cell's pair candidates for continuity_momentum, padded to a
+/// multiple of the SIMD width with far-away dummies (zero volume and weights). The vectors only
+/// grow, so after the first steps no step allocates.
+template <int D> struct CandidatePack {
+  static constexpr std::size_t lanes = 16;
+  std::array<std::vector<Real>, D> x, u, g;
+  std::vector<Real> rho, p, vol, wf, wv;
+  std::size_t n = 0;
+
+  std::size_t size() const { return n; }
+  void clear() { n = 0; }
+  void reserve_for(std::size_t m) {
+    if (rho.size() >= m)
+      return;
+    const std::size_t cap = std::max<std::size_t>(m, 2 * rho.size());
+    for (int d = 0; d < D; ++d) {
+      x[d].resize(cap);
+      u[d].resize(cap);
+      g[d].resize(cap);
+    }
+    for (auto *v : {&rho, &p, &vol, &wf, &wv})
+      v->resize(cap);
+  }
+  void push(std::uint32_t j, const Real *const *X, const Real *const *U, const Real *const *G,
+            const Real *rho_, const Real *p_, const Real *mass_, const Real *wf_, const Real *wv_) {
+    reserve_for(n + 1);
+    for (int d = 0; d < D; ++d) {
+      x[d][n] = X[d][j];
+      u[d][n] = U[d][j];
+      g[d][n] = G[d][j];
+    }
+    rho[n] = rho_[j];
+    p[n] = p_[j];
+    vol[n] = mass_[j] / rho_[j];
+    wf[n] = wf_[j];
+    wv[n] = wv_[j];
+    ++n;
+  }
+  void pad() {
+    const std::size_t m = (n + lanes - 1) / lanes * lanes;
+    reserve_for(m);
+    for (; n < m; ++n) {
+      for (int d = 0; d < D; ++d) {
+        x[d][n] = Real(1e18); // r^2 ~ 1e36 stays finite and outside the support
+        u[d][n] = g[d][n] = 0;
+      }
+      rho[n] = 1;
+      p[n] = vol[n] = wf[n] = wv[n] = 0;
+    }
+  }
+};
 
 } // namespace
 
@@ -361,13 +415,13 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
-    // Loop constants as locals, so that the vectoriser sees them as invariant.
-    const Real s2_l = s2, f_l = f, inv_h_l = inv_h, eta2_l = eta2;
-    const Real *__restrict rhoj = rho, *__restrict pj = p, *__restrict massj = mass;
-    const Real *__restrict wfj_ = wf, *__restrict wvj = wv;
-    const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
-    const Real *__restrict u0 = U[0], *__restrict u1 = U[1], *__restrict u2 = U[D - 1];
-    const Real *__restrict g0 = G[0], *__restrict g1 = G[1], *__restrict g2 = G[D - 1];
+    // Bounding box of the cell's fluid particles; cells without fluid have nothing to compute.
+    Real lo[D], hi[D];
+    bool any_fluid = false;
+    for (int d = 0; d < D; ++d) {
+      lo[d] = std::numeric_limits<Real>::max();
+      hi[d] = std::numeric_limits<Real>::lowest();
+    }
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
         // Ghosts are fixed; buffer particles have frozen rates (Section 2.3).
@@ -376,6 +430,46 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
           ps.acc[d][i] = 0;
         continue;
       }
+      any_fluid = true;
+      for (int d = 0; d < D; ++d) {
+        lo[d] = std::min(lo[d], X[d][i]);
+        hi[d] = std::max(hi[d], X[d][i]);
+      }
+    }
+    if (!any_fluid)
+      return;
+    // Gather the candidates within the support of that box into a contiguous, padded copy, so
+    // that the pair loop is one long branch-free SIMD loop per particle (no remainders, 24 %
+    // fewer candidates than the 27 cells in 3D).
+    thread_local CandidatePack<D> pack;
+    pack.clear();
+    for (int r = 0; r < nr; ++r)
+      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+        Real dist2 = 0;
+        for (int d = 0; d < D; ++d) {
+          const Real e = std::max({lo[d] - X[d][j], X[d][j] - hi[d], Real(0)});
+          dist2 += e * e;
+        }
+        if (dist2 < s2)
+          pack.push(j, X, U, G, rho, p, mass, wf, wv);
+      }
+    pack.pad();
+
+    // Loop constants as locals, so that the vectoriser sees them as invariant.
+    const Real s2_l = s2, f_l = f, inv_h_l = inv_h, eta2_l = eta2;
+    const Real *__restrict rhoj = pack.rho.data(), *__restrict pj = pack.p.data();
+    const Real *__restrict volj = pack.vol.data();
+    const Real *__restrict wfj_ = pack.wf.data(), *__restrict wvj = pack.wv.data();
+    const Real *__restrict x0 = pack.x[0].data(), *__restrict x1 = pack.x[1].data(),
+                           *__restrict x2 = pack.x[D - 1].data();
+    const Real *__restrict u0 = pack.u[0].data(), *__restrict u1 = pack.u[1].data(),
+                           *__restrict u2 = pack.u[D - 1].data();
+    const Real *__restrict g0 = pack.g[0].data(), *__restrict g1 = pack.g[1].data(),
+                           *__restrict g2 = pack.g[D - 1].data();
+    const std::ptrdiff_t np = static_cast<std::ptrdiff_t>(pack.size());
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+        continue;
       const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0);
       const Real uxi = U[0][i], uyi = U[1][i], uzi = D == 3 ? U[D - 1][i] : Real(0);
       const Real gxi = G[0][i], gyi = G[1][i], gzi = D == 3 ? G[D - 1][i] : Real(0);
@@ -383,46 +477,43 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
       // Eq. 6 acts between a free-surface fluid particle and a ghost particle.
       const Real surf = treat && ps.surface[i] ? Real(1) : Real(0);
       Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
-      for (int r = 0; r < nr; ++r) {
-        const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
 #pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz)
-        for (std::ptrdiff_t j = b; j < e; ++j) {
-          const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji
-          Real r2 = rx * rx + ry * ry, rz = 0;
-          if constexpr (D == 3) {
-            rz = x2[j] - zi;
-            r2 += rz * rz;
-          }
-          const Real q = std::sqrt(r2) * inv_h_l;
-          const Real t = Real(1) - Real(0.5) * q;
-          const Real fv = r2 < s2_l ? f_l * t * t * t * massj[j] / rhoj[j] : Real(0); // F V_j
-          const Real wfj = wfj_[j];
-          // Continuity: -rho_i sum (u_j - u_i) . grad_i W V_j; ghosts carry the wall velocity 0.
-          Real du = (u0[j] * wfj - uxi) * rx + (u1[j] * wfj - uyi) * ry;
-          // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
-          Real dv = (u0[j] - uxi) * rx + (u1[j] - uyi) * ry;
-          // Density diffusion pi_ij (Eq. 4), between fluid particles.
-          Real gr = (gxi + g0[j]) * rx + (gyi + g1[j]) * ry;
-          if constexpr (D == 3) {
-            du += (u2[j] * wfj - uzi) * rz;
-            dv += (u2[j] - uzi) * rz;
-            gr += (gzi + g2[j]) * rz;
-          }
-          cont += du * fv;
-          diff += (Real(2) * (rhoj[j] - ri) - gr) * fv * wfj;
-          // Pressure, Eq. 3 with the negative-pressure treatment of Eq. 6.
-          Real psum = pi_ + pj[j];
-          psum = (psum < Real(0) && surf * (Real(1) - wfj) > Real(0)) ? Real(0) : psum;
-          const Real visc = dv / (r2 + eta2_l) * wvj[j];
-          const Real kp = psum * fv, kv = visc * fv;
-          px += kp * rx;
-          py += kp * ry;
-          vx += kv * rx;
-          vy += kv * ry;
-          if constexpr (D == 3) {
-            pz += kp * rz;
-            vz += kv * rz;
-          }
+      for (std::ptrdiff_t j = 0; j < np; ++j) {
+        const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji
+        Real r2 = rx * rx + ry * ry, rz = 0;
+        if constexpr (D == 3) {
+          rz = x2[j] - zi;
+          r2 += rz * rz;
+        }
+        const Real q = std::sqrt(r2) * inv_h_l;
+        const Real t = Real(1) - Real(0.5) * q;
+        const Real fv = r2 < s2_l ? f_l * t * t * t * volj[j] : Real(0); // F V_j
+        const Real wfj = wfj_[j];
+        // Continuity: -rho_i sum (u_j - u_i) . grad_i W V_j; ghosts carry the wall velocity 0.
+        Real du = (u0[j] * wfj - uxi) * rx + (u1[j] * wfj - uyi) * ry;
+        // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
+        Real dv = (u0[j] - uxi) * rx + (u1[j] - uyi) * ry;
+        // Density diffusion pi_ij (Eq. 4), between fluid particles.
+        Real gr = (gxi + g0[j]) * rx + (gyi + g1[j]) * ry;
+        if constexpr (D == 3) {
+          du += (u2[j] * wfj - uzi) * rz;
+          dv += (u2[j] - uzi) * rz;
+          gr += (gzi + g2[j]) * rz;
+        }
+        cont += du * fv;
+        diff += (Real(2) * (rhoj[j] - ri) - gr) * fv * wfj;
+        // Pressure, Eq. 3 with the negative-pressure treatment of Eq. 6.
+        Real psum = pi_ + pj[j];
+        psum = (psum < Real(0) && surf * (Real(1) - wfj) > Real(0)) ? Real(0) : psum;
+        const Real visc = dv / (r2 + eta2_l) * wvj[j];
+        const Real kp = psum * fv, kv = visc * fv;
+        px += kp * rx;
+        py += kp * ry;
+        vx += kv * rx;
+        vy += kv * ry;
+        if constexpr (D == 3) {
+          pz += kp * rz;
+          vz += kv * rz;
         }
       }
       const Real inv_rho = Real(1) / ri;
