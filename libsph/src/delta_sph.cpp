@@ -32,9 +32,29 @@ inline bool is_fluid_like(std::uint8_t k) {
   return k != static_cast<std::uint8_t>(Kind::ghost);
 }
 
-/// Per-thread contiguous copy of a cell's pair candidates for continuity_momentum, padded to a
-/// multiple of the SIMD width with far-away dummies (zero volume and weights). The vectors only
-/// grow, so after the first steps no step allocates.
+/// Pointers to the fields a pair loop reads, for filling a CandidatePack.
+template <int D> struct Sources {
+  const Real *X[D], *U[D], *G[D];
+  const Real *rho, *p, *mass, *wf, *wv;
+  explicit Sources(const ParticleStore<D> &ps)
+      : rho(ps.rho.data()), p(ps.p.data()), mass(ps.mass.data()), wf(ps.fluid_weight.data()),
+        wv(ps.visc_weight.data()) {
+    for (int d = 0; d < D; ++d) {
+      X[d] = ps.pos[d].data();
+      U[d] = ps.vel[d].data();
+      G[d] = ps.grad_rho[d].data();
+    }
+  }
+};
+
+// Fields a pass copies into its pack.
+enum PackField : unsigned { pk_vel = 1, pk_grad = 2, pk_p = 4, pk_weights = 8 };
+
+/// Per-thread contiguous copy of a cell's pair candidates: the particles of the neighbour rows
+/// within the support of the box around the cell's particles, padded to a multiple of the SIMD
+/// width with far-away dummies (zero volume and weights). The pair loop is then one long
+/// branch-free SIMD loop per particle, with no remainder and, in 3D, 24 % fewer candidates than
+/// the 27 cells. The vectors only grow, so after the first steps no step allocates.
 template <int D> struct CandidatePack {
   static constexpr std::size_t lanes = 16;
   std::array<std::vector<Real>, D> x, u, g;
@@ -42,7 +62,6 @@ template <int D> struct CandidatePack {
   std::size_t n = 0;
 
   std::size_t size() const { return n; }
-  void clear() { n = 0; }
   void reserve_for(std::size_t m) {
     if (rho.size() >= m)
       return;
@@ -55,22 +74,41 @@ template <int D> struct CandidatePack {
     for (auto *v : {&rho, &p, &vol, &wf, &wv})
       v->resize(cap);
   }
-  void push(std::uint32_t j, const Real *const *X, const Real *const *U, const Real *const *G,
-            const Real *rho_, const Real *p_, const Real *mass_, const Real *wf_, const Real *wv_) {
-    reserve_for(n + 1);
-    for (int d = 0; d < D; ++d) {
-      x[d][n] = X[d][j];
-      u[d][n] = U[d][j];
-      g[d][n] = G[d][j];
+
+  /// Fills the pack from the rows with the j for which keep(j) holds and that lie within
+  /// `support2` of the box [lo, hi]; returns the padded size.
+  template <unsigned Fields, class Keep>
+  std::ptrdiff_t fill(const Sources<D> &src, const IndexRange *rows, int nr, const Real *lo,
+                      const Real *hi, Real support2, Keep &&keep) {
+    n = 0;
+    for (int r = 0; r < nr; ++r) {
+      reserve_for(n + (rows[r].end - rows[r].begin) + lanes);
+      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+        Real dist2 = 0;
+        for (int d = 0; d < D; ++d) {
+          const Real e = std::max({lo[d] - src.X[d][j], src.X[d][j] - hi[d], Real(0)});
+          dist2 += e * e;
+        }
+        if (!(dist2 < support2) || !keep(j))
+          continue;
+        for (int d = 0; d < D; ++d) {
+          x[d][n] = src.X[d][j];
+          if constexpr ((Fields & pk_vel) != 0)
+            u[d][n] = src.U[d][j];
+          if constexpr ((Fields & pk_grad) != 0)
+            g[d][n] = src.G[d][j];
+        }
+        rho[n] = src.rho[j];
+        vol[n] = src.mass[j] / src.rho[j];
+        if constexpr ((Fields & pk_p) != 0)
+          p[n] = src.p[j];
+        if constexpr ((Fields & pk_weights) != 0) {
+          wf[n] = src.wf[j];
+          wv[n] = src.wv[j];
+        }
+        ++n;
+      }
     }
-    rho[n] = rho_[j];
-    p[n] = p_[j];
-    vol[n] = mass_[j] / rho_[j];
-    wf[n] = wf_[j];
-    wv[n] = wv_[j];
-    ++n;
-  }
-  void pad() {
     const std::size_t m = (n + lanes - 1) / lanes * lanes;
     reserve_for(m);
     for (; n < m; ++n) {
@@ -81,8 +119,28 @@ template <int D> struct CandidatePack {
       rho[n] = 1;
       p[n] = vol[n] = wf[n] = wv[n] = 0;
     }
+    return static_cast<std::ptrdiff_t>(n);
   }
 };
+
+/// Box around the particles of a cell range for which sel(i) holds; false if there is none.
+template <int D, class Sel>
+bool particle_box(const ParticleStore<D> &ps, IndexRange cr, Sel &&sel, Real *lo, Real *hi) {
+  bool any = false;
+  for (int d = 0; d < D; ++d) {
+    lo[d] = std::numeric_limits<Real>::max();
+    hi[d] = std::numeric_limits<Real>::lowest();
+  }
+  for (std::uint32_t i = cr.begin; i < cr.end; ++i)
+    if (sel(i)) {
+      any = true;
+      for (int d = 0; d < D; ++d) {
+        lo[d] = std::min(lo[d], ps.pos[d][i]);
+        hi[d] = std::max(hi[d], ps.pos[d][i]);
+      }
+    }
+  return any;
+}
 
 } // namespace
 
@@ -136,77 +194,19 @@ template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool>
 template <int D>
 void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                     const Physics &phy) {
-  const Real *X[D], *U[D];
-  for (int d = 0; d < D; ++d) {
-    X[d] = ps.pos[d].data();
-    U[d] = ps.vel[d].data();
-  }
-  const Real *rho = ps.rho.data(), *wf = ps.fluid_weight.data();
+  const Sources<D> src(ps);
   Real *p = ps.p.data();
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Real rho0 = Real(phy.rho0), inv_c2 = Real(1.0 / (phy.c0 * phy.c0));
   const Real s2 = kernel.support2, a = kernel.a, inv_h = kernel.inv_h;
   const bool no_slip = phy.no_slip;
-  const std::uint8_t *vw_body = ps.body.data();
   const Real *vw = ps.visc_weight.data();
-  (void)vw_body;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr, std::size_t cell) {
-    // Loop constants as locals, so that the vectoriser sees them as invariant.
-    const Real s2_l = s2, a_l = a, inv_h_l = inv_h;
-    const Real *__restrict pj = p, *__restrict rhoj = rho, *__restrict wfj_ = wf;
-    const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
-    const Real *__restrict u0 = U[0], *__restrict u1 = U[1], *__restrict u2 = U[D - 1];
-    // Ghosts deep inside a solid have no fluid in reach (the grid counts fluid per cell).
-    const bool fluid_near = grid.fluid_in_reach(cell);
-    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
-      if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost))
-        continue;
-      if (!fluid_near) {
-        p[i] = 0;
-        ps.rho[i] = rho0;
-        if (no_slip && vw[i] > Real(0))
-          for (int d = 0; d < D; ++d)
-            ps.vel[d][i] = 0;
-        continue;
-      }
-      const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0);
-      Real sw = 0, sp = 0, srx = 0, sry = 0, srz = 0, sux = 0, suy = 0, suz = 0;
-      for (int r = 0; r < nr; ++r) {
-        const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
-#pragma omp simd reduction(+ : sw, sp, srx, sry, srz, sux, suy, suz)
-        for (std::ptrdiff_t j = b; j < e; ++j) {
-          const Real rx = xi - x0[j], ry = yi - x1[j];
-          Real r2 = rx * rx + ry * ry, rz = 0;
-          if constexpr (D == 3) {
-            rz = zi - x2[j];
-            r2 += rz * rz;
-          }
-          const Real q = std::sqrt(r2) * inv_h_l;
-          const Real t = Real(1) - Real(0.5) * q;
-          const Real w =
-              r2 < s2_l ? a_l * t * t * t * t * (Real(2) * q + Real(1)) * wfj_[j] : Real(0);
-          sw += w;
-          sp += pj[j] * w;
-          const Real rw = rhoj[j] * w;
-          srx += rw * rx;
-          sry += rw * ry;
-          if constexpr (D == 3)
-            srz += rw * rz;
-          sux += u0[j] * w;
-          suy += u1[j] * w;
-          if constexpr (D == 3)
-            suz += u2[j] * w;
-        }
-      }
-      Real pg = 0, ux = 0, uy = 0, uz = 0;
-      if (sw > Real(1e-6) * a) {
-        const Real inv = Real(1) / sw;
-        pg = (sp + gx * srx + gy * sry + gz * srz) * inv;
-        ux = -sux * inv;
-        uy = -suy * inv;
-        uz = -suz * inv;
-      }
+    auto is_ghost = [&](std::uint32_t i) {
+      return ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost);
+    };
+    auto set_ghost = [&](std::uint32_t i, Real pg, Real ux, Real uy, Real uz) {
       p[i] = pg;
       ps.rho[i] = rho0 + pg * inv_c2;
       if (no_slip && vw[i] > Real(0)) {
@@ -214,6 +214,63 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
         ps.vel[1][i] = uy;
         if constexpr (D == 3)
           ps.vel[2][i] = uz;
+      }
+    };
+    Real lo[D], hi[D];
+    if (!particle_box(ps, cr, is_ghost, lo, hi))
+      return;
+    // Ghosts deep inside a solid have no fluid in reach (the grid counts fluid per cell).
+    if (!grid.fluid_in_reach(cell)) {
+      for (std::uint32_t i = cr.begin; i < cr.end; ++i)
+        if (is_ghost(i))
+          set_ghost(i, 0, 0, 0, 0);
+      return;
+    }
+    // Only fluid-like particles enter the Shepard sums: the pack holds only them.
+    thread_local CandidatePack<D> pack;
+    const std::ptrdiff_t np = pack.template fill<pk_vel | pk_p>(
+        src, rows, nr, lo, hi, s2, [&](std::uint32_t j) { return !is_ghost(j); });
+    // Loop constants as locals, so that the vectoriser sees them as invariant.
+    const Real s2_l = s2, a_l = a, inv_h_l = inv_h;
+    const Real *__restrict pj = pack.p.data(), *__restrict rhoj = pack.rho.data();
+    const Real *__restrict x0 = pack.x[0].data(), *__restrict x1 = pack.x[1].data(),
+                           *__restrict x2 = pack.x[D - 1].data();
+    const Real *__restrict u0 = pack.u[0].data(), *__restrict u1 = pack.u[1].data(),
+                           *__restrict u2 = pack.u[D - 1].data();
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (!is_ghost(i))
+        continue;
+      const Real xi = src.X[0][i], yi = src.X[1][i], zi = D == 3 ? src.X[D - 1][i] : Real(0);
+      Real sw = 0, sp = 0, srx = 0, sry = 0, srz = 0, sux = 0, suy = 0, suz = 0;
+#pragma omp simd reduction(+ : sw, sp, srx, sry, srz, sux, suy, suz)
+      for (std::ptrdiff_t j = 0; j < np; ++j) {
+        const Real rx = xi - x0[j], ry = yi - x1[j];
+        Real r2 = rx * rx + ry * ry, rz = 0;
+        if constexpr (D == 3) {
+          rz = zi - x2[j];
+          r2 += rz * rz;
+        }
+        const Real q = std::sqrt(r2) * inv_h_l;
+        const Real t = Real(1) - Real(0.5) * q;
+        const Real w = r2 < s2_l ? a_l * t * t * t * t * (Real(2) * q + Real(1)) : Real(0);
+        sw += w;
+        sp += pj[j] * w;
+        const Real rw = rhoj[j] * w;
+        srx += rw * rx;
+        sry += rw * ry;
+        if constexpr (D == 3)
+          srz += rw * rz;
+        sux += u0[j] * w;
+        suy += u1[j] * w;
+        if constexpr (D == 3)
+          suz += u2[j] * w;
+      }
+      if (sw > Real(1e-6) * a) {
+        const Real inv = Real(1) / sw;
+        set_ghost(i, (sp + gx * srx + gy * sry + gz * srz) * inv, -sux * inv, -suy * inv,
+                  -suz * inv);
+      } else {
+        set_ghost(i, 0, 0, 0, 0);
       }
     }
   });
@@ -224,52 +281,58 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
 // lambda_i is B's smallest eigenvalue (Marrone et al. 2010), the normal -sum grad_i W_ij V_j.
 template <int D>
 void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
-  const Real *X[D];
-  for (int d = 0; d < D; ++d)
-    X[d] = ps.pos[d].data();
-  const Real *rho = ps.rho.data(), *mass = ps.mass.data();
+  const Sources<D> src(ps);
+  const Real *rho = ps.rho.data();
   const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
-    // Loop constants as locals, so that the vectoriser sees them as invariant.
-    const Real s2_l = s2, f_l = f, inv_h_l = inv_h;
-    const Real *__restrict rhoj = rho, *__restrict massj = mass;
-    const Real *__restrict x0 = X[0], *__restrict x1 = X[1], *__restrict x2 = X[D - 1];
-    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
-      if (!is_fluid_like(ps.kind[i])) {
+    auto fluid_like = [&](std::uint32_t i) { return is_fluid_like(ps.kind[i]); };
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i)
+      if (!fluid_like(i)) {
         for (int d = 0; d < D; ++d)
           ps.grad_rho[d][i] = 0;
         ps.lambda[i] = 1;
-        continue;
       }
-      const Real xi = X[0][i], yi = X[1][i], zi = D == 3 ? X[D - 1][i] : Real(0), ri = rho[i];
+    Real lo[D], hi[D];
+    if (!particle_box(ps, cr, fluid_like, lo, hi))
+      return;
+    thread_local CandidatePack<D> pack;
+    const std::ptrdiff_t np =
+        pack.template fill<0>(src, rows, nr, lo, hi, s2, [](std::uint32_t) { return true; });
+    // Loop constants as locals, so that the vectoriser sees them as invariant.
+    const Real s2_l = s2, f_l = f, inv_h_l = inv_h;
+    const Real *__restrict rhoj = pack.rho.data(), *__restrict volj = pack.vol.data();
+    const Real *__restrict x0 = pack.x[0].data(), *__restrict x1 = pack.x[1].data(),
+                           *__restrict x2 = pack.x[D - 1].data();
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (!fluid_like(i))
+        continue;
+      const Real xi = src.X[0][i], yi = src.X[1][i], zi = D == 3 ? src.X[D - 1][i] : Real(0);
+      const Real ri = rho[i];
       Real bxx = 0, bxy = 0, bxz = 0, byy = 0, byz = 0, bzz = 0, gx = 0, gy = 0, gz = 0;
-      for (int r = 0; r < nr; ++r) {
-        const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
 #pragma omp simd reduction(+ : bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz)
-        for (std::ptrdiff_t j = b; j < e; ++j) {
-          const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji = r_j - r_i
-          Real r2 = rx * rx + ry * ry, rz = 0;
-          if constexpr (D == 3) {
-            rz = x2[j] - zi;
-            r2 += rz * rz;
-          }
-          const Real q = std::sqrt(r2) * inv_h_l;
-          const Real t = Real(1) - Real(0.5) * q;
-          const Real fv = r2 < s2_l ? f_l * t * t * t * massj[j] / rhoj[j] : Real(0); // F V_j
-          // grad_i W_ij V_j = -r_ji F V_j
-          bxx -= fv * rx * rx;
-          bxy -= fv * rx * ry;
-          byy -= fv * ry * ry;
-          const Real dr = (rhoj[j] - ri) * fv;
-          gx -= dr * rx;
-          gy -= dr * ry;
-          if constexpr (D == 3) {
-            bxz -= fv * rx * rz;
-            byz -= fv * ry * rz;
-            bzz -= fv * rz * rz;
-            gz -= dr * rz;
-          }
+      for (std::ptrdiff_t j = 0; j < np; ++j) {
+        const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji = r_j - r_i
+        Real r2 = rx * rx + ry * ry, rz = 0;
+        if constexpr (D == 3) {
+          rz = x2[j] - zi;
+          r2 += rz * rz;
+        }
+        const Real q = std::sqrt(r2) * inv_h_l;
+        const Real t = Real(1) - Real(0.5) * q;
+        const Real fv = r2 < s2_l ? f_l * t * t * t * volj[j] : Real(0); // F V_j
+        // grad_i W_ij V_j = -r_ji F V_j
+        bxx -= fv * rx * rx;
+        bxy -= fv * rx * ry;
+        byy -= fv * ry * ry;
+        const Real dr = (rhoj[j] - ri) * fv;
+        gx -= dr * rx;
+        gy -= dr * ry;
+        if constexpr (D == 3) {
+          bxz -= fv * rx * rz;
+          byz -= fv * ry * rz;
+          bzz -= fv * rz * rz;
+          gz -= dr * rz;
         }
       }
       double lam;
@@ -405,55 +468,32 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
     U[d] = ps.vel[d].data();
     G[d] = ps.grad_rho[d].data();
   }
-  const Real *rho = ps.rho.data(), *p = ps.p.data(), *mass = ps.mass.data();
-  const Real *wf = ps.fluid_weight.data(), *wv = ps.visc_weight.data();
+  const Real *rho = ps.rho.data(), *p = ps.p.data();
   const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h, h = kernel.h;
   const Real diff_coef = Real(phy.delta * phy.c0 * phy.h);            // delta c0 h, Eq. 4
   const Real visc_coef = Real(phy.alpha * phy.c0 * phy.h * phy.rho0); // alpha c0 h rho0, Eq. 5
   const Real eta2 = Real(0.01) * h * h;
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
+  const Sources<D> src(ps);
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
-    // Bounding box of the cell's fluid particles; cells without fluid have nothing to compute.
-    Real lo[D], hi[D];
-    bool any_fluid = false;
-    for (int d = 0; d < D; ++d) {
-      lo[d] = std::numeric_limits<Real>::max();
-      hi[d] = std::numeric_limits<Real>::lowest();
-    }
-    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i)
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
         // Ghosts are fixed; buffer particles have frozen rates (Section 2.3).
         ps.drho[i] = 0;
         for (int d = 0; d < D; ++d)
           ps.acc[d][i] = 0;
-        continue;
       }
-      any_fluid = true;
-      for (int d = 0; d < D; ++d) {
-        lo[d] = std::min(lo[d], X[d][i]);
-        hi[d] = std::max(hi[d], X[d][i]);
-      }
-    }
-    if (!any_fluid)
+    auto is_fluid = [&](std::uint32_t i) {
+      return ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid);
+    };
+    Real lo[D], hi[D];
+    if (!particle_box(ps, cr, is_fluid, lo, hi))
       return;
-    // Gather the candidates within the support of that box into a contiguous, padded copy, so
-    // that the pair loop is one long branch-free SIMD loop per particle (no remainders, 24 %
-    // fewer candidates than the 27 cells in 3D).
     thread_local CandidatePack<D> pack;
-    pack.clear();
-    for (int r = 0; r < nr; ++r)
-      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
-        Real dist2 = 0;
-        for (int d = 0; d < D; ++d) {
-          const Real e = std::max({lo[d] - X[d][j], X[d][j] - hi[d], Real(0)});
-          dist2 += e * e;
-        }
-        if (dist2 < s2)
-          pack.push(j, X, U, G, rho, p, mass, wf, wv);
-      }
-    pack.pad();
+    const std::ptrdiff_t np = pack.template fill<pk_vel | pk_grad | pk_p | pk_weights>(
+        src, rows, nr, lo, hi, s2, [](std::uint32_t) { return true; });
 
     // Loop constants as locals, so that the vectoriser sees them as invariant.
     const Real s2_l = s2, f_l = f, inv_h_l = inv_h, eta2_l = eta2;
@@ -466,7 +506,6 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
                            *__restrict u2 = pack.u[D - 1].data();
     const Real *__restrict g0 = pack.g[0].data(), *__restrict g1 = pack.g[1].data(),
                            *__restrict g2 = pack.g[D - 1].data();
-    const std::ptrdiff_t np = static_cast<std::ptrdiff_t>(pack.size());
     for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
         continue;
