@@ -9,7 +9,9 @@ namespace sph {
 
 namespace {
 double default_cfl(Integrator in) {
-  return in == Integrator::rk4 ? 1.5 : 0.2;
+  // RK4 at CFL 1.5 lets particles cross a wall at violent impacts (measured: dam breaks at
+  // a/dx = 100 and H/dx = 50 blow up at the far wall); 1.0 runs them through.
+  return in == Integrator::rk4 ? 1.0 : 0.2;
 }
 } // namespace
 

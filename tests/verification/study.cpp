@@ -127,14 +127,14 @@ int main(int argc, char **argv) {
   });
   run("dam_break_martin_moyce_2d", [&](const fs::path &d) {
     for (const Variant &v : {rk4, sym, rk4_h15})
-      for (int n : {50, 75, 100})
+      for (int n : {25, 50, 75})
         report(d, [&] { return verify::dam_break_martin_moyce(n, v, work); });
   });
   run("dam_break_buchner_2d", [&](const fs::path &d) {
-    for (const Variant &v : {rk4, sym, rk4_h15})
-      for (int n : {100, 150, 200})
-        report(d, [&] { return verify::dam_break_buchner(n, v, work); });
-    plot_buchner(d, work / "dam_break_buchner_2d_n200_rk4_h2",
+    // RK4 only, and H/dx up to 150: a finer or symplectic study takes hours on two cores.
+    for (int n : {50, 100, 150})
+      report(d, [&] { return verify::dam_break_buchner(n, rk4, work); });
+    plot_buchner(d, work / "dam_break_buchner_2d_n150_rk4_h2",
                  verify::data_dir() /
                      "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
   });

@@ -83,7 +83,7 @@ struct Case {
   // [numerics]
   double h_over_dx = 2.0; // smoothing length h = h_over_dx * dx
   Integrator integrator = Integrator::rk4;
-  double cfl = 0.0;                        // 0: the integrator's default (rk4 1.5, symplectic 0.2)
+  double cfl = 0.0;                        // 0: the integrator's default (rk4 1.0, symplectic 0.2)
   double delta = 0.1;                      // density diffusion, Eq. 4
   double alpha = 0.02;                     // artificial viscosity, Eq. 5
   bool negative_pressure_treatment = true; // Eq. 6 (only acts where there are solids)
