@@ -378,22 +378,40 @@ template <int D>
 std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D> &grid,
                                    const WendlandC2<D> &kernel, std::size_t i) {
   IndexRange rows[CellGrid<D>::rows];
-  std::array<Real, D> xi, n{};
+  std::array<Real, D> xi;
   for (int d = 0; d < D; ++d)
     xi[d] = ps.pos[d][i];
   const int nr = grid.neighbour_rows_of_point(xi, rows);
-  for (int r = 0; r < nr; ++r)
-    for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
-      std::array<Real, D> rji;
-      Real r2 = 0;
-      for (int d = 0; d < D; ++d) {
-        rji[d] = ps.pos[d][j] - xi[d];
-        r2 += rji[d] * rji[d];
+  const Real *__restrict x0 = ps.pos[0].data(), *__restrict x1 = ps.pos[1].data(),
+                         *__restrict x2 = ps.pos[D - 1].data();
+  const Real *__restrict mass = ps.mass.data(), *__restrict rho = ps.rho.data();
+  const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h;
+  const Real xa = xi[0], ya = xi[1], za = xi[D - 1];
+  Real nx = 0, ny = 0, nz = 0;
+  for (int r = 0; r < nr; ++r) {
+    const std::ptrdiff_t b = rows[r].begin, e = rows[r].end;
+#pragma omp simd reduction(+ : nx, ny, nz)
+    for (std::ptrdiff_t j = b; j < e; ++j) {
+      const Real rx = x0[j] - xa, ry = x1[j] - ya;
+      Real r2 = rx * rx + ry * ry, rz = 0;
+      if constexpr (D == 3) {
+        rz = x2[j] - za;
+        r2 += rz * rz;
       }
-      const Real fv = kernel.F(r2) * ps.mass[j] / ps.rho[j];
-      for (int d = 0; d < D; ++d)
-        n[d] += fv * rji[d];
+      const Real q = std::sqrt(r2) * inv_h;
+      const Real t = Real(1) - Real(0.5) * q;
+      const Real fv = r2 < s2 ? f * t * t * t * mass[j] / rho[j] : Real(0);
+      nx += fv * rx;
+      ny += fv * ry;
+      if constexpr (D == 3)
+        nz += fv * rz;
     }
+  }
+  std::array<Real, D> n;
+  n[0] = nx;
+  n[1] = ny;
+  if constexpr (D == 3)
+    n[2] = nz;
   return n;
 }
 

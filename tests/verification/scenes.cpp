@@ -283,10 +283,19 @@ Result standing_wave(int n, const Variant &v, const fs::path &work) {
   const double T_lin = 2 * std::numbers::pi / std::sqrt(g * k * std::tanh(k * d));
   const auto mon = read_csv(r.dir / "monitors.csv");
   auto t = column(mon, "time"), eta = column(mon, "eta_left");
-  // Zero crossings of eta - d (linear interpolation) give half periods.
+  // Zero crossings of eta about its mean level (linear interpolation) give half periods. The
+  // mean, not d: the gauge's still level sits a fraction of dx off d, differently at each dx.
+  double level = 0;
+  int nlevel = 0;
+  for (double e : eta)
+    if (std::isfinite(e)) {
+      level += e;
+      ++nlevel;
+    }
+  level /= std::max(nlevel, 1);
   std::vector<double> zc;
   for (std::size_t i = 1; i < t.size(); ++i) {
-    const double a = eta[i - 1] - d, b = eta[i] - d;
+    const double a = eta[i - 1] - level, b = eta[i] - level;
     if (std::isfinite(a) && std::isfinite(b) && a * b < 0 && a != b)
       zc.push_back(t[i - 1] + (t[i] - t[i - 1]) * a / (a - b));
   }
@@ -298,8 +307,8 @@ Result standing_wave(int n, const Variant &v, const fs::path &work) {
   for (std::size_t c = 0; c + 1 < zc.size(); ++c) {
     double amax = 0, tm = 0;
     for (std::size_t i = 0; i < t.size(); ++i)
-      if (t[i] > zc[c] && t[i] < zc[c + 1] && std::abs(eta[i] - d) > amax) {
-        amax = std::abs(eta[i] - d);
+      if (t[i] > zc[c] && t[i] < zc[c + 1] && std::abs(eta[i] - level) > amax) {
+        amax = std::abs(eta[i] - level);
         tm = t[i];
       }
     if (amax > 0) {

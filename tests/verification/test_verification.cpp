@@ -53,11 +53,10 @@ TEST(Verification, DamBreakMartinMoyce) {
   EXPECT_LE(r.errors[0].second, 0.15);
 }
 
-// Disabled: at H/dx = 100 the run-up jet on the right wall is too weak at P1 (about 0.14 rho g H
-// at t sqrt(g/H) = 2.9 against the measured 0.66) and a jet particle then crosses the wall's ghost
-// layers near the top of the wall (blow-up at t = 0.89 s). The fixed-ghost wall gives no
-// repulsion where the Shepard pressure is near zero (thin jets); see issue 2's note. Run it with
-// --gtest_also_run_disabled_tests.
+// Disabled: at H/dx = 100 the wall pressure at P1 stays far below the measurement (the
+// simulated plateau is about 0.1 rho g H against 0.66: the impact pressure is concentrated in
+// the lowest 0.1 m while the run-up jet above it is thin and near zero pressure); the cause is
+// not found yet, see issue 2's note. Run it with --gtest_also_run_disabled_tests.
 TEST(Verification, DISABLED_DamBreakBuchnerP1) {
   const auto r = verify::dam_break_buchner(100, {sph::Integrator::rk4, 2.0}, work());
   print(r);
