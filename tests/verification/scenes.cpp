@@ -299,9 +299,20 @@ Result standing_wave(int n, const Variant &v, const fs::path &work) {
     if (std::isfinite(a) && std::isfinite(b) && a * b < 0 && a != b)
       zc.push_back(t[i - 1] + (t[i] - t[i - 1]) * a / (a - b));
   }
+  // Half period: least-squares slope of the crossing times against their index, so that every
+  // crossing counts and the first (least certain) one does not set the result alone.
   double T_sim = NAN;
-  if (zc.size() >= 3)
-    T_sim = 2 * (zc.back() - zc.front()) / double(zc.size() - 1);
+  if (zc.size() >= 3) {
+    const double m = double(zc.size());
+    double sk = 0, st = 0, skk = 0, skt = 0;
+    for (std::size_t k = 0; k < zc.size(); ++k) {
+      sk += double(k);
+      st += zc[k];
+      skk += double(k) * double(k);
+      skt += double(k) * zc[k];
+    }
+    T_sim = 2 * (m * skt - sk * st) / (m * skk - sk * sk);
+  }
   // Damping: log of successive extreme amplitudes against time.
   std::vector<double> ta, la;
   for (std::size_t c = 0; c + 1 < zc.size(); ++c) {

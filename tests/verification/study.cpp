@@ -134,7 +134,7 @@ int main(int argc, char **argv) {
     // RK4 only, and H/dx up to 150: a finer or symplectic study takes hours on two cores.
     for (int n : {50, 100, 150})
       report(d, [&] { return verify::dam_break_buchner(n, rk4, work); });
-    plot_buchner(d, work / "dam_break_buchner_2d_n150_rk4_h2",
+    plot_buchner(d, work / "dam_break_buchner_2d_n100_rk4_h2",
                  verify::data_dir() /
                      "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
   });
