@@ -480,20 +480,15 @@ void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC
 template <int D>
 RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
                                const WendlandC2<D> &kernel, const Physics &phy) {
-  const Real *X[D], *U[D], *G[D];
-  for (int d = 0; d < D; ++d) {
-    X[d] = ps.pos[d].data();
-    U[d] = ps.vel[d].data();
-    G[d] = ps.grad_rho[d].data();
-  }
-  const Real *rho = ps.rho.data(), *p = ps.p.data();
+  const Sources<D> src(ps);
+  const Real *const *X = src.X, *const *U = src.U, *const *G = src.G;
+  const Real *rho = src.rho, *p = src.p;
   const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h, h = kernel.h;
   const Real diff_coef = Real(phy.delta * phy.c0 * phy.h);            // delta c0 h, Eq. 4
   const Real visc_coef = Real(phy.alpha * phy.c0 * phy.h * phy.rho0); // alpha c0 h rho0, Eq. 5
   const Real eta2 = Real(0.01) * h * h;
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
-  const Sources<D> src(ps);
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
