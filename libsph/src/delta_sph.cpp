@@ -198,7 +198,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
   Real *p = ps.p.data();
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Real rho0 = Real(phy.rho0), inv_c2 = Real(1.0 / (phy.c0 * phy.c0));
-  const Real s2 = kernel.support2, a = kernel.a, inv_h = kernel.inv_h;
+  const Real s2 = kernel.support2, a = kernel.a;
   const bool no_slip = phy.no_slip;
   const Real *vw = ps.visc_weight.data();
 
@@ -230,8 +230,8 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     thread_local CandidatePack<D> pack;
     const std::ptrdiff_t np = pack.template fill<pk_vel | pk_p>(
         src, rows, nr, lo, hi, s2, [&](std::uint32_t j) { return !is_ghost(j); });
-    // Loop constants as locals, so that the vectoriser sees them as invariant.
-    const Real s2_l = s2, a_l = a, inv_h_l = inv_h;
+    // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
+    const WendlandC2<D> k = kernel;
     const Real *__restrict pj = pack.p.data(), *__restrict rhoj = pack.rho.data();
     const Real *__restrict x0 = pack.x[0].data(), *__restrict x1 = pack.x[1].data(),
                            *__restrict x2 = pack.x[D - 1].data();
@@ -250,9 +250,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
           rz = zi - x2[j];
           r2 += rz * rz;
         }
-        const Real q = std::sqrt(r2) * inv_h_l;
-        const Real t = Real(1) - Real(0.5) * q;
-        const Real w = r2 < s2_l ? a_l * t * t * t * t * (Real(2) * q + Real(1)) : Real(0);
+        const Real w = k.W(r2);
         sw += w;
         sp += pj[j] * w;
         const Real rw = rhoj[j] * w;
@@ -283,7 +281,7 @@ template <int D>
 void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
   const Sources<D> src(ps);
   const Real *rho = ps.rho.data();
-  const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h;
+  const Real s2 = kernel.support2;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
     auto fluid_like = [&](std::uint32_t i) { return is_fluid_like(ps.kind[i]); };
@@ -299,8 +297,8 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
     thread_local CandidatePack<D> pack;
     const std::ptrdiff_t np =
         pack.template fill<0>(src, rows, nr, lo, hi, s2, [](std::uint32_t) { return true; });
-    // Loop constants as locals, so that the vectoriser sees them as invariant.
-    const Real s2_l = s2, f_l = f, inv_h_l = inv_h;
+    // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
+    const WendlandC2<D> k = kernel;
     const Real *__restrict rhoj = pack.rho.data(), *__restrict volj = pack.vol.data();
     const Real *__restrict x0 = pack.x[0].data(), *__restrict x1 = pack.x[1].data(),
                            *__restrict x2 = pack.x[D - 1].data();
@@ -318,9 +316,7 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
           rz = x2[j] - zi;
           r2 += rz * rz;
         }
-        const Real q = std::sqrt(r2) * inv_h_l;
-        const Real t = Real(1) - Real(0.5) * q;
-        const Real fv = r2 < s2_l ? f_l * t * t * t * volj[j] : Real(0); // F V_j
+        const Real fv = k.F(r2) * volj[j]; // F V_j
         // grad_i W_ij V_j = -r_ji F V_j
         bxx -= fv * rx * rx;
         bxy -= fv * rx * ry;
@@ -385,7 +381,6 @@ std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D>
   const Real *__restrict x0 = ps.pos[0].data(), *__restrict x1 = ps.pos[1].data(),
                          *__restrict x2 = ps.pos[D - 1].data();
   const Real *__restrict mass = ps.mass.data(), *__restrict rho = ps.rho.data();
-  const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h;
   const Real xa = xi[0], ya = xi[1], za = xi[D - 1];
   Real nx = 0, ny = 0, nz = 0;
   for (int r = 0; r < nr; ++r) {
@@ -398,9 +393,7 @@ std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D>
         rz = x2[j] - za;
         r2 += rz * rz;
       }
-      const Real q = std::sqrt(r2) * inv_h;
-      const Real t = Real(1) - Real(0.5) * q;
-      const Real fv = r2 < s2 ? f * t * t * t * mass[j] / rho[j] : Real(0);
+      const Real fv = kernel.F(r2) * mass[j] / rho[j];
       nx += fv * rx;
       ny += fv * ry;
       if constexpr (D == 3)
@@ -483,7 +476,7 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   const Sources<D> src(ps);
   const Real *const *X = src.X, *const *U = src.U, *const *G = src.G;
   const Real *rho = src.rho, *p = src.p;
-  const Real s2 = kernel.support2, f = kernel.f, inv_h = kernel.inv_h, h = kernel.h;
+  const Real s2 = kernel.support2, h = kernel.h;
   const Real diff_coef = Real(phy.delta * phy.c0 * phy.h);            // delta c0 h, Eq. 4
   const Real visc_coef = Real(phy.alpha * phy.c0 * phy.h * phy.rho0); // alpha c0 h rho0, Eq. 5
   const Real eta2 = Real(0.01) * h * h;
@@ -508,8 +501,9 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
     const std::ptrdiff_t np = pack.template fill<pk_vel | pk_grad | pk_p | pk_weights>(
         src, rows, nr, lo, hi, s2, [](std::uint32_t) { return true; });
 
-    // Loop constants as locals, so that the vectoriser sees them as invariant.
-    const Real s2_l = s2, f_l = f, inv_h_l = inv_h, eta2_l = eta2;
+    // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
+    const WendlandC2<D> k = kernel;
+    const Real eta2_l = eta2;
     const Real *__restrict rhoj = pack.rho.data(), *__restrict pj = pack.p.data();
     const Real *__restrict volj = pack.vol.data();
     const Real *__restrict wfj_ = pack.wf.data(), *__restrict wvj = pack.wv.data();
@@ -537,9 +531,7 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
           rz = x2[j] - zi;
           r2 += rz * rz;
         }
-        const Real q = std::sqrt(r2) * inv_h_l;
-        const Real t = Real(1) - Real(0.5) * q;
-        const Real fv = r2 < s2_l ? f_l * t * t * t * volj[j] : Real(0); // F V_j
+        const Real fv = k.F(r2) * volj[j]; // F V_j
         const Real wfj = wfj_[j];
         // Continuity: -rho_i sum (u_j - u_i) . grad_i W V_j; ghosts carry the wall velocity 0.
         Real du = (u0[j] * wfj - uxi) * rx + (u1[j] * wfj - uyi) * ry;

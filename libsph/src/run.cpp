@@ -58,9 +58,6 @@ public:
     out_.precision(9);
   }
 
-  // The largest fluid speed is always logged (a stability monitor); the rest on request.
-  bool any() const { return true; }
-
   void record(Solver<D> &s) {
     s.refresh();
     const auto &ps = s.particles();
@@ -169,7 +166,7 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
       write_snap(next_snap);
       next_snap = index_after(solver.time(), snap_dt);
     }
-    if (monitors.any() && next_mon * mon_dt <= solver.time() + eps) {
+    if (next_mon * mon_dt <= solver.time() + eps) {
       monitors.record(solver);
       next_mon = index_after(solver.time(), mon_dt);
     }
@@ -178,8 +175,7 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
     outputs_due();
 
   while (solver.time() < c.t_end - eps && (opt.max_steps < 0 || res.steps < opt.max_steps)) {
-    const double t_event =
-        std::min({next_snap * snap_dt, monitors.any() ? next_mon * mon_dt : 1e300, c.t_end});
+    const double t_event = std::min({next_snap * snap_dt, next_mon * mon_dt, c.t_end});
     solver.advance(t_event - solver.time());
     ++res.steps;
     outputs_due();
