@@ -26,8 +26,11 @@ if(CMAKE_BUILD_TYPE STREQUAL "Release")
   endif()
 endif()
 if(SPH_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
+  # Every finding is fatal (UBSan would otherwise print and carry on); -g for readable traces.
+  # -O1: CGAL's translation units take tens of minutes to compile instrumented at -O3.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g -O1)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=all)
 endif()
 
 find_package(OpenMP REQUIRED COMPONENTS CXX)

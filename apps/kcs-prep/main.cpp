@@ -1,18 +1,85 @@
 // kcs-prep: fills the numerical tank of a case with particles. Writes DIR/particles.h5 (the
-// snapshot format sph-run reads), DIR/particles.xdmf (ParaView) and DIR/prep_report.txt.
+// snapshot format sph-run reads), DIR/particles.xdmf (ParaView), DIR/prep_report.txt and, for a
+// case with a [geometry.hull], DIR/hull.vtk (the placed, extruded hull surface).
+#include <sys/resource.h>
+
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
 #include <fstream>
+#include <string>
 
 #include "cli.hpp"
 #include "geom/box_scene.hpp"
+#include "geom/hull.hpp"
 #include "sph/case.hpp"
 #include "sph/snapshot.hpp"
 
 namespace fs = std::filesystem;
 
-template <int D> int prepare(const sph::Case &c, const fs::path &out) {
+namespace {
+
+double peak_rss_mib() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return double(u.ru_maxrss) / 1024.0;
+}
+
+/// Writes text to `file` through a temporary name, so a failed run never leaves half a file.
+void write_text(const fs::path &file, const std::string &text) {
+  const fs::path tmp = file.string() + ".tmp";
+  {
+    std::ofstream out(tmp);
+    out << text;
+    if (!out)
+      throw std::runtime_error(tmp.string() + ": cannot write");
+  }
+  fs::rename(tmp, file);
+}
+
+template <int D>
+void write_particles(const sph::Case &c, const fs::path &out, const sph::ParticleStore<D> &ps,
+                     double h, double c0) {
+  fs::create_directories(out);
+  sph::SnapshotMeta meta;
+  meta.dx = c.dx;
+  meta.h = h;
+  meta.c0 = c0;
+  meta.rho0 = c.density;
+  meta.dimension = D;
+  meta.case_text = c.source_text;
+  meta.case_name = c.name;
+  sph::write_snapshot(out / "particles.h5", ps, meta);
+  sph::write_xdmf(out / "particles.xdmf", {sph::XdmfEntry{"particles.h5", 0.0, ps.size(), D}});
+}
+
+std::string line(const char *f, auto... v) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, f, v...);
+  return buf;
+}
+
+/// A progress bar on stderr, redrawn when the percentage changes.
+struct Bar {
+  std::string stage;
+  int percent = -1;
+  void operator()(const char *s, double f) {
+    const int p = int(f * 100);
+    if (stage == s && p == percent)
+      return;
+    stage = s;
+    percent = p;
+    const int w = 30, full = p * w / 100;
+    std::fprintf(stderr, "\r  [%.*s%*s] %3d%% %-20s", full, "##############################",
+                 w - full, "", p, s);
+    if (p >= 100)
+      std::fputc('\n', stderr);
+    std::fflush(stderr);
+  }
+};
+
+template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
   geom::FillReport rep;
   const sph::ParticleStore<D> ps = geom::fill_box_scene<D>(c, &rep);
   if (rep.fluid == 0) {
@@ -20,37 +87,102 @@ template <int D> int prepare(const sph::Case &c, const fs::path &out) {
                  c.file.c_str(), c.dx);
     return 1;
   }
-  fs::create_directories(out);
-  sph::SnapshotMeta meta;
-  meta.dx = c.dx;
-  meta.h = rep.h;
-  meta.c0 = rep.c0;
-  meta.rho0 = c.density;
-  meta.dimension = D;
-  meta.case_text = c.source_text;
-  meta.case_name = c.name;
-  sph::write_snapshot(out / "particles.h5", ps, meta);
-  sph::write_xdmf(out / "particles.xdmf", {sph::XdmfEntry{"particles.h5", 0.0, ps.size(), D}});
-  char buf[1024];
-  std::snprintf(buf, sizeof buf,
-                "case        %s (%dD), %s\n"
-                "dx         %g m\nh          %g m (h/dx = %g)\nc0         %g m/s\n"
-                "fluid      %zu particles\nghost      %zu particles (%zu layers behind walls)\n"
-                "total      %zu particles\n",
-                c.name.c_str(), D, c.file.c_str(), c.dx, rep.h, c.h_over_dx, rep.c0, rep.fluid,
-                rep.ghost, rep.ghost_layers, ps.size());
-  std::fputs(buf, stdout);
-  std::ofstream(out / "prep_report.txt") << buf;
+  write_particles<D>(c, out, ps, rep.h, rep.c0);
+  const std::string text =
+      line("case        %s (%dD), %s\n", c.name.c_str(), D, c.file.c_str()) +
+      line("dx         %g m\nh          %g m (h/dx = %g)\nc0         %g m/s\n", c.dx, rep.h,
+           c.h_over_dx, rep.c0) +
+      line("fluid      %zu particles\n", rep.fluid) +
+      (rep.inflow + rep.outflow
+           ? line("inflow     %zu particles\noutflow    %zu particles\n", rep.inflow, rep.outflow)
+           : std::string()) +
+      line("ghost      %zu particles (%zu layers behind walls)\ntotal      %zu particles\n",
+           rep.ghost, rep.ghost_layers, ps.size());
+  std::fputs(text.c_str(), stdout);
+  write_text(out / "prep_report.txt", text);
   std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView)\n", out.c_str(), out.c_str());
   return 0;
 }
+
+int prepare_hull(const sph::Case &c, const fs::path &out) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const sph::HullSpec &hs = *c.hull;
+  std::fprintf(stderr, "kcs-prep: hull %s\n", hs.file.c_str());
+  const geom::Hull hull = geom::prepare_hull(c);
+  Bar bar;
+  geom::HullSceneReport r;
+  const sph::ParticleStore<3> ps =
+      geom::fill_hull_scene(c, hull, &r, [&](const char *s, double f) { bar(s, f); });
+  if (r.fluid == 0) {
+    std::fprintf(stderr, "kcs-prep: %s: the scene has no fluid particle at dx = %g m\n",
+                 c.file.c_str(), c.dx);
+    return 1;
+  }
+  const double t_fill =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const sph::TankSpec &tank = *c.tank;
+  std::string text = line("case        %s (3D), %s\n", c.name.c_str(), c.file.c_str()) +
+                     line("hull        %s (scale %g)\n", hs.file.c_str(), hs.scale);
+  for (const std::string &l : hull.check.lines())
+    text += "  " + l + "\n";
+  text += line("attitude    trim %g deg bow down about (%g, %g, %g) (ship axes), sinkage %g m; "
+               "turned 180 deg about z (bow to -x, the inflow); FP at (%g, %g, %g)\n",
+               hs.trim_deg, (*hs.pivot)[0], (*hs.pivot)[1], (*hs.pivot)[2], hs.sinkage,
+               hs.fp_position[0], hs.fp_position[1], hs.fp_position[2]);
+  if (hull.extruded)
+    text += line("extrusion   deck removed (%zu faces), %zu deck-edge points (z %.4g to %.4g m) "
+                 "extruded to z = %g m\n",
+                 hull.extrusion.deck_faces, hull.extrusion.edge_points, hull.extrusion.edge_min_z,
+                 hull.extrusion.edge_max_z, hull.extrusion.top);
+  text += line("tank        x [%g, %g], y [%g, %g], z [%g, %g] m%s\n", tank.min[0], tank.max[0],
+               tank.min[1], tank.max[1], tank.min[2], tank.max[2],
+               tank.symmetry_min_y ? "; y-min face: symmetry plane (half ship)" : "") +
+          line("dx          %g m\nh           %g m (h/dx = %g)\nc0          %g m/s\n", c.dx,
+               r.box.h, c.h_over_dx, r.box.c0) +
+          line("fluid       %zu particles\ninflow      %zu particles\noutflow     %zu particles\n",
+               r.fluid, r.inflow, r.outflow) +
+          line("ghost       %zu tank-wall particles (%zu layers), %zu hull particles (depth 2h)\n",
+               r.ghost_tank, r.box.ghost_layers, r.ghost_hull) +
+          line("total       %zu particles\n", ps.size()) +
+          line("hull sites  %zu of the %zu lattice sites around the hull needed a distance query\n",
+               r.sites_queried, r.sites_block) +
+          line("near hull   %zu sites inside removed; closer than dx/2: %zu moved out to dx/2, %zu "
+               "made ghosts (solid thinner than dx there), %zu removed (could not be moved); "
+               "closest fluid particle %.4g m from the hull (dx/2 = %g m)\n",
+               r.removed_inside, r.moved_out, r.thin_ghosts, r.removed_close, r.min_fluid_distance,
+               0.5 * c.dx) +
+          line("submerged   below z = %g m, whole hull%s:\n", r.water_level,
+               r.half_factor == 2 ? " (twice the half in the tank)" : "") +
+          line("  volume    mesh %.6g m^3, lattice %.6g m^3 (%+.2f %%)\n", r.volume_mesh,
+               r.volume_lattice, 100 * (r.volume_lattice / r.volume_mesh - 1)) +
+          line("  wetted    mesh %.6g m^2, lattice %.6g m^2 (%+.2f %%)\n", r.area_mesh,
+               r.area_lattice, 100 * (r.area_lattice / r.area_mesh - 1)) +
+          line("kernel sum  sum_j W_ij V_j over %zu fluid particles within 2h + dx of the hull, "
+               "2h below the surface: min %.4f at (%.4g, %.4g, %.4g), mean %.4f, %zu below %.2f\n",
+               r.kernel_checked, r.kernel_min, r.kernel_min_at[0], r.kernel_min_at[1],
+               r.kernel_min_at[2], r.kernel_mean, r.kernel_below, r.kernel_threshold);
+  write_particles<3>(c, out, ps, r.box.h, r.box.c0);
+  geom::write_vtk(out / "hull.vtk", hull.mesh, "kcs-prep hull surface (tank axes) of " + c.name);
+  const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  text += line("time        %.1f s (fill %.1f s, writing %.1f s), peak memory %.0f MiB\n", t_all,
+               t_fill, t_all - t_fill, peak_rss_mib());
+  std::fputs(text.c_str(), stdout);
+  write_text(out / "prep_report.txt", text);
+  std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView), %s/hull.vtk\n", out.c_str(),
+              out.c_str(), out.c_str());
+  return 0;
+}
+
+} // namespace
 
 int main(int argc, char **argv) {
   const cli::Spec spec{"kcs-prep", "fills the numerical tank of a case with particles", {}, {}};
   const cli::Args args = cli::parse(argc, argv, spec);
   try {
     const sph::Case c = sph::read_case(args.case_file);
-    return c.dimension == 2 ? prepare<2>(c, args.out) : prepare<3>(c, args.out);
+    if (c.hull)
+      return prepare_hull(c, args.out);
+    return c.dimension == 2 ? prepare_box<2>(c, args.out) : prepare_box<3>(c, args.out);
   } catch (const std::exception &e) {
     std::fprintf(stderr, "kcs-prep: %s\n", e.what());
     return 1;

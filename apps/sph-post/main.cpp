@@ -1,46 +1,51 @@
-// sph-post: reads the snapshot series in DIR and writes DIR/post/series_summary.csv (time, fluid
-// count and mass, largest speed and density error, kinetic energy per snapshot). The products of
-// the paper's Section 4 (free surface, gauges, maps, slices) are added by libpost as they land.
+// sph-post: reads the snapshot series of a run and writes DIR/post/series_summary.csv and the
+// products of the paper's Section 4 that the case's [post] section (or --products) asks for:
+// raw particles, free surface, wave gauges, mean wave-height map, velocity slices, hull wave
+// profile (libpost; see post/products.hpp). The snapshots are read from DIR/run when it holds
+// any, else from DIR (or from --run RUN).
+#include <chrono>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 
 #include "cli.hpp"
+#include "post/products.hpp"
 #include "post/series.hpp"
 #include "sph/case.hpp"
 
 namespace fs = std::filesystem;
 
 int main(int argc, char **argv) {
-  const cli::Spec spec{"sph-post", "post-processing of an sph-run snapshot series", {}, {}};
+  const cli::Spec spec{
+      "sph-post",
+      "post-processing of an sph-run snapshot series",
+      {{"--products LIST", "products to make, replacing the case's [post] switches: all, none or "
+                           "a comma list of particles, free_surface, gauges, mean_map, slices, "
+                           "hull_profile"},
+       {"--run DIR", "snapshot folder (default: OUT/run if it holds snapshots, else OUT)"}},
+      {}};
   const cli::Args args = cli::parse(argc, argv, spec);
   try {
     const sph::Case c = sph::read_case(args.case_file);
-    const auto files = post::list_snapshots(args.out);
-    if (files.empty()) {
-      std::fprintf(stderr,
-                   "sph-post: no snapshot (snap_NNNNNN.h5) in %s: run sph-run %s --out %s\n",
-                   args.out.c_str(), args.case_file.c_str(), args.out.c_str());
-      return 1;
-    }
+    post::Products what = post::products_from_case(c.post);
+    if (auto it = args.options.find("--products"); it != args.options.end())
+      what = post::parse_products(it->second);
+    fs::path run = args.out;
+    if (auto it = args.options.find("--run"); it != args.options.end())
+      run = it->second;
+    else if (!post::list_snapshots(fs::path(args.out) / "run").empty())
+      run = fs::path(args.out) / "run";
     const fs::path dir = fs::path(args.out) / "post";
-    fs::create_directories(dir);
-    const fs::path csv = dir / "series_summary.csv", tmp = dir / "series_summary.csv.tmp";
-    {
-      std::ofstream out(tmp);
-      out.precision(9);
-      out << "file,time,step,fluid,ghost,fluid_mass,max_speed,max_density_error,kinetic_energy\n";
-      for (auto &f : files) {
-        const post::SnapshotSummary s = post::summarise(f);
-        out << f.filename().string() << "," << s.time << "," << s.step << "," << s.fluid << ","
-            << s.ghost << "," << s.fluid_mass << "," << s.max_speed << "," << s.max_density_error
-            << "," << s.kinetic_energy << "\n";
-      }
-    }
-    fs::rename(tmp, csv);
-    std::printf("sph-post: case %s, %zu snapshots summarised in %s\n", c.name.c_str(), files.size(),
-                csv.c_str());
+    const auto t0 = std::chrono::steady_clock::now();
+    const post::PostReport rep = post::make_products(
+        c, run, dir, what, [](const std::string &m) { std::printf("sph-post: %s\n", m.c_str()); });
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::printf("sph-post: case %s, %zu snapshots from %s, %zu files in %s (%.2f s:",
+                c.name.c_str(), rep.snapshots, run.c_str(), rep.files.size(), dir.c_str(), wall);
+    for (auto &[k, v] : rep.seconds)
+      std::printf(" %s %.2f", k.c_str(), v);
+    std::printf(")\n");
     return 0;
   } catch (const std::exception &e) {
     std::fprintf(stderr, "sph-post: %s\n", e.what());

@@ -3,9 +3,11 @@
 #include <omp.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <filesystem>
 #include <regex>
+#include <string>
 
 #include "cli.hpp"
 #include "sph/case.hpp"
@@ -25,8 +27,17 @@ int main(int argc, char **argv) {
   try {
     const sph::Case c = sph::read_case(args.case_file);
     int threads = c.threads;
-    if (args.options.count("--threads"))
-      threads = std::stoi(args.options.at("--threads"));
+    if (args.options.count("--threads")) {
+      const std::string &v = args.options.at("--threads");
+      char *end = nullptr;
+      const long n = std::strtol(v.c_str(), &end, 10);
+      if (v.empty() || *end != '\0' || n < 1 || n > 4096) {
+        std::fprintf(stderr, "sph-run: --threads needs a whole number >= 1, got '%s'\n",
+                     v.c_str());
+        return 2;
+      }
+      threads = static_cast<int>(n);
+    }
     if (threads > 0)
       omp_set_num_threads(threads);
 
@@ -61,6 +72,7 @@ int main(int argc, char **argv) {
     }
     std::printf("sph-run %s: case %s (%dD), input %s, %d threads\n", SPH_VERSION, c.name.c_str(),
                 c.dimension, opt.input.c_str(), omp_get_max_threads());
+    std::fflush(stdout); // the snapshot a run continues from is on record even if it is killed
     const bool quiet = args.flags.count("--quiet") > 0;
     if (!quiet)
       opt.on_progress = [](const sph::Progress &p) {

@@ -92,6 +92,11 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
     for (int d = 0; d < D; ++d)
       xr[d] = Real(x[d]);
     const bool in_tank = !c.tank || inside<D>(c.tank->min, c.tank->max, x);
+    // Open x faces (uniform-flow tank) and a symmetry plane at y-min have no wall behind them:
+    // nothing is placed beyond them (the walls of the other faces stop there too).
+    const bool beyond_open_face =
+        c.tank && ((c.open_boundary && (x[0] < c.tank->min[0] || x[0] > c.tank->max[0])) ||
+                   (D == 3 && c.tank->symmetry_min_y && x[1] < c.tank->min[1]));
     int obstacle = -1;
     bool obstacle_shell = false;
     for (std::size_t o = 0; o < c.obstacles.size() && obstacle < 0; ++o)
@@ -106,7 +111,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
     // Lattice sites above an open top (the tank height need not be a whole number of dx) are
     // air, not wall.
     const bool above_open_top = c.tank && c.tank->open_top && x[D - 1] > c.tank->max[D - 1];
-    if (above_open_top) {
+    if (above_open_top || beyond_open_face) {
       // nothing
     } else if (!in_tank) { // tank wall
       const double p = hydrostatic(x);
@@ -132,8 +137,22 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
       if (fluid) {
         const double p = hydrostatic(x);
         const Real rho = Real(rho0 + p / (c0 * c0));
-        ps.add(xr, Kind::fluid, rho, Real(p), Real(rho * vol), 0);
-        ++rep.fluid;
+        Kind kind = Kind::fluid;
+        if (c.open_boundary) { // buffers: slabs at the two x faces (paper Section 2.3)
+          if (x[0] < c.tank->min[0] + c.open_boundary->inflow_length)
+            kind = Kind::inflow;
+          else if (x[0] > c.tank->max[0] - c.open_boundary->outflow_length)
+            kind = Kind::outflow;
+        }
+        const std::size_t i = ps.add(xr, kind, rho, Real(p), Real(rho * vol), 0);
+        if (kind == Kind::fluid)
+          ++rep.fluid;
+        else {
+          ++(kind == Kind::inflow ? rep.inflow : rep.outflow);
+          // Buffers start with the stream's velocity at t = 0 (0 when it is ramped up).
+          if (c.open_boundary->ramp_time == 0)
+            ps.vel[0][i] = Real(c.open_boundary->velocity);
+        }
       }
     }
     int d = 0;

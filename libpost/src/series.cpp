@@ -22,11 +22,9 @@ std::vector<fs::path> list_snapshots(const fs::path &dir) {
   return v;
 }
 
-namespace {
-template <int D> SnapshotSummary summarise_dim(const fs::path &file) {
-  sph::ParticleStore<D> ps;
-  sph::SnapshotMeta meta;
-  sph::read_snapshot(file, ps, meta);
+template <int D>
+SnapshotSummary summarise(const sph::ParticleStore<D> &ps, const sph::SnapshotMeta &meta,
+                          const fs::path &file) {
   SnapshotSummary s;
   s.file = file;
   s.time = meta.time;
@@ -48,6 +46,18 @@ template <int D> SnapshotSummary summarise_dim(const fs::path &file) {
     s.kinetic_energy += 0.5 * ps.mass[i] * u2;
   }
   return s;
+}
+template SnapshotSummary summarise<2>(const sph::ParticleStore<2> &, const sph::SnapshotMeta &,
+                                      const fs::path &);
+template SnapshotSummary summarise<3>(const sph::ParticleStore<3> &, const sph::SnapshotMeta &,
+                                      const fs::path &);
+
+namespace {
+template <int D> SnapshotSummary summarise_dim(const fs::path &file) {
+  sph::ParticleStore<D> ps;
+  sph::SnapshotMeta meta;
+  sph::read_snapshot(file, ps, meta);
+  return summarise<D>(ps, meta, file);
 }
 } // namespace
 

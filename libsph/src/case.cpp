@@ -411,6 +411,9 @@ void check_fluid_block(Ctx &ctx, const toml::table &tbl, const std::string &path
 }
 
 void check_geometry(Ctx &ctx, const toml::table &tbl, const std::string &path, Case &c) {
+  if (c.hull && !c.tank)
+    ctx.fail(child(tbl, "hull").source(), join(path, "hull"),
+             "needs a [geometry.tank] to be placed in");
   if (!c.tank) {
     if (c.fluid.empty())
       ctx.fail(tbl.source(), join(path, "fluid"),
@@ -466,6 +469,46 @@ void check_output(Ctx &ctx, const toml::table &tbl, const std::string &path, Cas
     unique("wave_gauge", k, c.wave_gauges[k].name);
 }
 
+// [geometry.hull]: 3D only; the mesh path is resolved against the case file's folder.
+void check_hull(Ctx &ctx, const toml::table &tbl, const std::string &path, HullSpec &h) {
+  if (ctx.dimension != 3)
+    ctx.fail(tbl.source(), path, "a hull needs a 3D case (scene.dimension = 3)");
+  if (h.file.is_relative())
+    h.file = std::filesystem::path(ctx.file).parent_path() / h.file;
+  if (!h.pivot)
+    h.pivot = Vec3d{0.5 * h.lpp, 0.0, 0.0};
+}
+
+// Rules between [open_boundary], [geometry] and [numerics] (read before it).
+void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) {
+  if (!c.open_boundary)
+    return;
+  const toml::table &ob = *tbl.get("open_boundary")->as_table();
+  const OpenBoundarySpec &o = *c.open_boundary;
+  if (!c.tank)
+    ctx.fail(ob.source(), "open_boundary",
+             "needs a [geometry.tank]: the buffers are slabs at its two x faces");
+  const TankSpec &tank = *c.tank;
+  const double support = 2.0 * c.h_over_dx * c.dx;
+  for (const char *key : {"inflow_length", "outflow_length"}) {
+    const double len =
+        std::string_view(key) == "inflow_length" ? o.inflow_length : o.outflow_length;
+    if (len < support * (1.0 - 1e-9))
+      ctx.fail(child(ob, key).source(), join("open_boundary", key),
+               "must be at least the kernel support 2h = " + fmt(support) + " m, got " + fmt(len));
+  }
+  if (o.inflow_length + o.outflow_length >= tank.max[0] - tank.min[0])
+    ctx.fail(child(ob, "outflow_length").source(), "open_boundary.outflow_length",
+             "the inflow and outflow buffers overlap: inflow_length + outflow_length = " +
+                 fmt(o.inflow_length + o.outflow_length) + " m >= the tank length " +
+                 fmt(tank.max[0] - tank.min[0]) + " m");
+  const int v = vertical(ctx.dimension);
+  if (!(o.water_level > tank.min[v] && o.water_level <= tank.max[v]))
+    ctx.fail(child(ob, "water_level").source(), "open_boundary.water_level",
+             "must lie inside the tank (" + fmt(tank.min[v]) + ", " + fmt(tank.max[v]) + "], got " +
+                 fmt(o.water_level));
+}
+
 const std::vector<std::pair<std::string_view, Slip>> slips = {{"no-slip", Slip::no_slip},
                                                               {"free-slip", Slip::free_slip}};
 
@@ -485,13 +528,15 @@ const Schema<Case> &case_schema() {
       {"sound_speed", R::optional, optional_number(&Case::sound_speed, positive)},
       {"kinematic_viscosity", R::optional, number(&Case::kinematic_viscosity, non_negative)},
   }};
-  static const Schema<TankSpec> tank{{
-                                         {"min", R::required, point(&TankSpec::min)},
-                                         {"max", R::required, point(&TankSpec::max)},
-                                         {"open_top", R::optional, boolean(&TankSpec::open_top)},
-                                         {"slip", R::optional, choice(&TankSpec::slip, slips)},
-                                     },
-                                     check_box<TankSpec>};
+  static const Schema<TankSpec> tank{
+      {
+          {"min", R::required, point(&TankSpec::min)},
+          {"max", R::required, point(&TankSpec::max)},
+          {"open_top", R::optional, boolean(&TankSpec::open_top)},
+          {"slip", R::optional, choice(&TankSpec::slip, slips)},
+          {"symmetry_min_y", R::optional, boolean(&TankSpec::symmetry_min_y)},
+      },
+      check_box<TankSpec>};
   static const Schema<FluidBlockSpec> fluid_block{
       {
           {"min", R::required, point(&FluidBlockSpec::min)},
@@ -510,12 +555,36 @@ const Schema<Case> &case_schema() {
           {"slip", R::optional, choice(&ObstacleSpec::slip, slips)},
       },
       check_box<ObstacleSpec>};
+  static const Schema<HullSpec> hull{
+      {
+          {"file", R::required,
+           [](Ctx &ctx, const toml::node &n, const std::string &key, HullSpec &h) {
+             h.file = get_string(ctx, n, key);
+             if (h.file.empty())
+               ctx.fail(n.source(), key, "must not be empty");
+           }},
+          {"scale", R::optional, number(&HullSpec::scale, positive)},
+          {"lpp", R::required, number(&HullSpec::lpp, positive)},
+          {"trim_deg", R::optional, number(&HullSpec::trim_deg, closed(-45.0, 45.0))},
+          {"pivot", R::optional,
+           [](Ctx &ctx, const toml::node &n, const std::string &key, HullSpec &h) {
+             h.pivot = get_vec(ctx, n, key, Components::all);
+           }},
+          {"sinkage", R::optional, number(&HullSpec::sinkage)},
+          {"fp_position", R::required, point(&HullSpec::fp_position)},
+          {"extrude_to", R::optional, optional_number(&HullSpec::extrude_to, any_value)},
+          {"cap_deck", R::optional, boolean(&HullSpec::cap_deck)},
+          {"max_hole_edges", R::optional, integer(&HullSpec::max_hole_edges, 0, INT_MAX)},
+          {"slip", R::optional, choice(&HullSpec::slip, slips)},
+      },
+      check_hull};
   static const Schema<Case> geometry{
       {
           {"dx", R::required, number(&Case::dx, positive)},
           {"tank", R::optional, table(&Case::tank, tank)},
           {"fluid", R::optional, table_array(&Case::fluid, fluid_block)},
           {"obstacle", R::optional, table_array(&Case::obstacles, obstacle)},
+          {"hull", R::optional, table(&Case::hull, hull)},
       },
       check_geometry};
   static const Schema<Case> numerics{{
@@ -527,6 +596,7 @@ const Schema<Case> &case_schema() {
       {"delta", R::optional, number(&Case::delta, non_negative)},
       {"alpha", R::optional, number(&Case::alpha, non_negative)},
       {"negative_pressure_treatment", R::optional, boolean(&Case::negative_pressure_treatment)},
+      {"wall_tension", R::optional, boolean(&Case::wall_tension)},
       {"t_end", R::required, number(&Case::t_end, positive)},
       {"threads", R::optional, integer(&Case::threads, 0, INT_MAX)},
   }};
@@ -547,17 +617,111 @@ const Schema<Case> &case_schema() {
           {"wave_gauge", R::optional, table_array(&Case::wave_gauges, wave_gauge)},
       },
       check_output};
-  // [post] belongs to sph-post; its keys are added here as it needs them.
-  static const Schema<Case> post{{}};
-  // [scene] first: the dimension decides the length of every point.
-  static const Schema<Case> root{{
-      {"scene", R::required, section(scene)},
-      {"fluid", R::optional, section(fluid)},
-      {"geometry", R::required, section(geometry)},
-      {"numerics", R::required, section(numerics)},
-      {"output", R::optional, section(output)},
-      {"post", R::optional, section(post)},
+  static const Schema<OpenBoundarySpec> open_boundary{{
+      {"velocity", R::required, number(&OpenBoundarySpec::velocity, positive)},
+      {"ramp_time", R::optional, number(&OpenBoundarySpec::ramp_time, non_negative)},
+      {"inflow_length", R::required, number(&OpenBoundarySpec::inflow_length, positive)},
+      {"outflow_length", R::required, number(&OpenBoundarySpec::outflow_length, positive)},
+      {"water_level", R::required, number(&OpenBoundarySpec::water_level, non_negative)},
   }};
+  // [post] belongs to sph-post (libpost); positions in its product frame (see PostSpec).
+  static const Schema<PostGaugeSpec> post_gauge{{
+      {"name", R::required, name(&PostGaugeSpec::name)},
+      {"position", R::required, point(&PostGaugeSpec::position, Components::horizontal)},
+      {"group", R::optional, name(&PostGaugeSpec::group)},
+  }};
+  const auto horizontal_point = [](std::optional<Vec3d> PostSpec::*m) -> Reader<PostSpec> {
+    return [m](Ctx &ctx, const toml::node &n, const std::string &key, PostSpec &p) {
+      p.*m = get_vec(ctx, n, key, Components::horizontal);
+    };
+  };
+  static const Schema<PostSpec> post{{
+      {"particles", R::optional, boolean(&PostSpec::particles)},
+      {"free_surface", R::optional, boolean(&PostSpec::free_surface)},
+      {"gauges", R::optional, boolean(&PostSpec::gauges)},
+      {"mean_map", R::optional, boolean(&PostSpec::mean_map)},
+      {"slices", R::optional, boolean(&PostSpec::slices)},
+      {"hull_profile", R::optional, boolean(&PostSpec::hull_profile)},
+      {"x_fp", R::optional, number(&PostSpec::x_fp)},
+      {"x_direction", R::optional, choice(&PostSpec::x_direction, {{"+x", 1}, {"-x", -1}})},
+      {"y_centreplane", R::optional, number(&PostSpec::y_centreplane)},
+      {"water_level", R::optional, number(&PostSpec::water_level)},
+      {"lpp", R::optional, number(&PostSpec::lpp, non_negative)},
+      {"grid_spacing", R::optional, number(&PostSpec::grid_spacing, non_negative)},
+      {"kcs_table2", R::optional, boolean(&PostSpec::kcs_table2)},
+      {"gauge", R::optional, table_array(&PostSpec::gauges_list, post_gauge)},
+      {"mean_map_start", R::optional, number(&PostSpec::mean_map_start, non_negative)},
+      {"mean_map_end", R::optional, number(&PostSpec::mean_map_end, non_negative)},
+      {"mean_map_min", R::optional, horizontal_point(&PostSpec::mean_map_min)},
+      {"mean_map_max", R::optional, horizontal_point(&PostSpec::mean_map_max)},
+      {"slice_x", R::optional,
+       [](Ctx &ctx, const toml::node &n, const std::string &key, PostSpec &p) {
+         const auto *a = n.as_array();
+         if (!a)
+           ctx.fail(n.source(), key, "expected an array of numbers, got " + type_name(n));
+         for (std::size_t i = 0; i < a->size(); ++i)
+           p.slice_x.push_back(get_number(ctx, *a->get(i), indexed(key, i)));
+       }},
+      {"hull_x_min", R::optional, optional_number(&PostSpec::hull_x_min, any_value)},
+      {"hull_x_max", R::optional, optional_number(&PostSpec::hull_x_max, any_value)},
+      {"hull_body", R::optional, integer(&PostSpec::hull_body, -1, 255)},
+  }};
+  // Reads [post] into Case::post, then the rules that need [geometry] (read before it).
+  const Reader<Case> post_section = [](Ctx &ctx, const toml::node &n, const std::string &key,
+                                       Case &c) {
+    const auto *t = n.as_table();
+    if (!t)
+      ctx.fail(n.source(), key, "expected a table ([" + key + "]), got " + type_name(n));
+    read_table(ctx, *t, key, post, c.post);
+    const PostSpec &p = c.post;
+    const auto where = [&](std::string_view k) {
+      return t->get(k) ? t->get(k)->source() : t->source();
+    };
+    if (p.grid_spacing > 0.5 * c.dx * (1 + 1e-9))
+      ctx.fail(where("grid_spacing"), join(key, "grid_spacing"),
+               "must be at most dx/2 = " + fmt(0.5 * c.dx) + " m, got " + fmt(p.grid_spacing));
+    if (p.gauges && !p.kcs_table2 && p.gauges_list.empty())
+      ctx.fail(where("gauges"), join(key, "gauges"),
+               "needs kcs_table2 = true or at least one [[post.gauge]]");
+    if (p.kcs_table2 && ctx.dimension != 3)
+      ctx.fail(where("kcs_table2"), join(key, "kcs_table2"), "the Table 2 gauges are 3D (x, y)");
+    if (p.slices && p.slice_x.empty())
+      ctx.fail(where("slices"), join(key, "slices"), "needs slice_x = [x_p, ...] (m)");
+    if (p.mean_map_end > 0 && p.mean_map_end < p.mean_map_start)
+      ctx.fail(where("mean_map_end"), join(key, "mean_map_end"),
+               "must be >= mean_map_start = " + fmt(p.mean_map_start) +
+                   " (or 0: the last snapshot)");
+    if (p.mean_map_min.has_value() != p.mean_map_max.has_value())
+      ctx.fail(where(p.mean_map_min ? "mean_map_min" : "mean_map_max"),
+               join(key, p.mean_map_min ? "mean_map_max" : "mean_map_min"),
+               "mean_map_min and mean_map_max go together");
+    if (p.mean_map_min)
+      for (int i = 0; i < ctx.dimension - 1; ++i)
+        if (!((*p.mean_map_min)[i] < (*p.mean_map_max)[i]))
+          ctx.fail(where("mean_map_max"), join(key, "mean_map_max"),
+                   "must be > mean_map_min in every component");
+    std::map<std::string, std::string> used;
+    for (std::size_t k = 0; k < p.gauges_list.size(); ++k) {
+      const std::string gk = join(indexed(join(key, "gauge"), k), "name");
+      const auto [it, inserted] = used.emplace(p.gauges_list[k].name, gk);
+      if (!inserted)
+        ctx.fail(child(element(*t, "gauge", k), "name").source(), gk,
+                 "duplicate name '" + p.gauges_list[k].name + "' (already used by " + it->second +
+                     ")");
+    }
+  };
+  // [scene] first: the dimension decides the length of every point.
+  static const Schema<Case> root{
+      {
+          {"scene", R::required, section(scene)},
+          {"fluid", R::optional, section(fluid)},
+          {"geometry", R::required, section(geometry)},
+          {"numerics", R::required, section(numerics)},
+          {"open_boundary", R::optional, table(&Case::open_boundary, open_boundary)},
+          {"output", R::optional, section(output)},
+          {"post", R::optional, post_section},
+      },
+      check_root};
   return root;
 }
 

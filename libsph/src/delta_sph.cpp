@@ -36,9 +36,12 @@ inline bool is_fluid_like(std::uint8_t k) {
 template <int D> struct Sources {
   const Real *X[D], *U[D], *G[D];
   const Real *rho, *p, *mass, *wf, *wv;
-  explicit Sources(const ParticleStore<D> &ps)
+  bool mirror = false; // a symmetry plane y = mirror_y (3D): pack mirror images too
+  Real mirror_y = 0;
+  Sources(const ParticleStore<D> &ps, const CellGrid<D> &grid)
       : rho(ps.rho.data()), p(ps.p.data()), mass(ps.mass.data()), wf(ps.fluid_weight.data()),
-        wv(ps.visc_weight.data()) {
+        wv(ps.visc_weight.data()), mirror(D == 3 && grid.has_symmetry_plane()),
+        mirror_y(grid.symmetry_plane()) {
     for (int d = 0; d < D; ++d) {
       X[d] = ps.pos[d].data();
       U[d] = ps.vel[d].data();
@@ -81,34 +84,42 @@ template <int D> struct CandidatePack {
   std::ptrdiff_t fill(const Sources<D> &src, const IndexRange *rows, int nr, const Real *lo,
                       const Real *hi, Real support2, Keep &&keep) {
     n = 0;
-    for (int r = 0; r < nr; ++r) {
-      reserve_for(n + (rows[r].end - rows[r].begin) + lanes);
-      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
-        Real dist2 = 0;
-        for (int d = 0; d < D; ++d) {
-          const Real e = std::max({lo[d] - src.X[d][j], src.X[d][j] - hi[d], Real(0)});
-          dist2 += e * e;
+    // Near a symmetry plane, a second sweep packs the mirror images: y -> 2 y0 - y, and the y
+    // components of velocity and density gradient change sign.
+    const bool near_plane = src.mirror && lo[1] - src.mirror_y < std::sqrt(support2);
+    for (int sweep = 0; sweep < (near_plane ? 2 : 1); ++sweep)
+      for (int r = 0; r < nr; ++r) {
+        reserve_for(n + (rows[r].end - rows[r].begin) + lanes);
+        const Real sign = sweep == 0 ? Real(1) : Real(-1);
+        const Real shift = sweep == 0 ? Real(0) : Real(2) * src.mirror_y;
+        for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+          Real dist2 = 0;
+          for (int d = 0; d < D; ++d) {
+            const Real xj = d == 1 ? shift + sign * src.X[d][j] : src.X[d][j];
+            const Real e = std::max({lo[d] - xj, xj - hi[d], Real(0)});
+            dist2 += e * e;
+          }
+          if (!(dist2 < support2) || !keep(j))
+            continue;
+          for (int d = 0; d < D; ++d) {
+            const Real sd = d == 1 ? sign : Real(1);
+            x[d][n] = d == 1 ? shift + sign * src.X[d][j] : src.X[d][j];
+            if constexpr ((Fields & pk_vel) != 0)
+              u[d][n] = sd * src.U[d][j];
+            if constexpr ((Fields & pk_grad) != 0)
+              g[d][n] = sd * src.G[d][j];
+          }
+          rho[n] = src.rho[j];
+          vol[n] = src.mass[j] / src.rho[j];
+          if constexpr ((Fields & pk_p) != 0)
+            p[n] = src.p[j];
+          if constexpr ((Fields & pk_weights) != 0) {
+            wf[n] = src.wf[j];
+            wv[n] = src.wv[j];
+          }
+          ++n;
         }
-        if (!(dist2 < support2) || !keep(j))
-          continue;
-        for (int d = 0; d < D; ++d) {
-          x[d][n] = src.X[d][j];
-          if constexpr ((Fields & pk_vel) != 0)
-            u[d][n] = src.U[d][j];
-          if constexpr ((Fields & pk_grad) != 0)
-            g[d][n] = src.G[d][j];
-        }
-        rho[n] = src.rho[j];
-        vol[n] = src.mass[j] / src.rho[j];
-        if constexpr ((Fields & pk_p) != 0)
-          p[n] = src.p[j];
-        if constexpr ((Fields & pk_weights) != 0) {
-          wf[n] = src.wf[j];
-          wv[n] = src.wv[j];
-        }
-        ++n;
       }
-    }
     const std::size_t m = (n + lanes - 1) / lanes * lanes;
     reserve_for(m);
     for (; n < m; ++n) {
@@ -194,7 +205,7 @@ template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool>
 template <int D>
 void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                     const Physics &phy) {
-  const Sources<D> src(ps);
+  const Sources<D> src(ps, grid);
   Real *p = ps.p.data();
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Real rho0 = Real(phy.rho0), inv_c2 = Real(1.0 / (phy.c0 * phy.c0));
@@ -279,7 +290,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
 // lambda_i is B's smallest eigenvalue (Marrone et al. 2010), the normal -sum grad_i W_ij V_j.
 template <int D>
 void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
-  const Sources<D> src(ps);
+  const Sources<D> src(ps, grid);
   const Real *rho = ps.rho.data();
   const Real s2 = kernel.support2;
 
@@ -400,6 +411,17 @@ std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D>
         nz += fv * rz;
     }
   }
+  if (D == 3 && grid.has_symmetry_plane() && ya - grid.symmetry_plane() < kernel.support) {
+    const Real y2 = Real(2) * grid.symmetry_plane();
+    for (int r = 0; r < nr; ++r)
+      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+        const Real rx = x0[j] - xa, ry = (y2 - x1[j]) - ya, rz = x2[j] - za;
+        const Real fv = kernel.F(rx * rx + ry * ry + rz * rz) * mass[j] / rho[j];
+        nx += fv * rx;
+        ny += fv * ry;
+        nz += fv * rz;
+      }
+  }
   std::array<Real, D> n;
   n[0] = nx;
   n[1] = ny;
@@ -445,26 +467,31 @@ void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC
         t[d] = xi[d] + h * n[d];
       }
       bool occupied = false;
-      for (int r = 0; r < nr && !occupied; ++r)
-        for (std::uint32_t j = rows[r].begin; j < rows[r].end && !occupied; ++j) {
-          // Only fluid occupies the scan region: a solid above the waterline is not water.
-          if (j == i || !is_fluid_like(ps.kind[j]))
-            continue;
-          Real rji[D], r2 = 0, dn = 0, dt2 = 0;
-          for (int d = 0; d < D; ++d) {
-            rji[d] = ps.pos[d][j] - xi[d];
-            r2 += rji[d] * rji[d];
-            dn += rji[d] * n[d];
-            const Real e = ps.pos[d][j] - t[d];
-            dt2 += e * e;
+      const bool mirrored =
+          D == 3 && grid.has_symmetry_plane() && xi[1] - grid.symmetry_plane() < kernel.support;
+      for (int sweep = 0; sweep < (mirrored ? 2 : 1) && !occupied; ++sweep)
+        for (int r = 0; r < nr && !occupied; ++r)
+          for (std::uint32_t j = rows[r].begin; j < rows[r].end && !occupied; ++j) {
+            // Only fluid occupies the scan region: a solid above the waterline is not water.
+            if ((j == i && sweep == 0) || !is_fluid_like(ps.kind[j]))
+              continue;
+            Real rji[D], r2 = 0, dn = 0, dt2 = 0;
+            for (int d = 0; d < D; ++d) {
+              const Real xj = d == 1 && sweep == 1 ? Real(2) * grid.symmetry_plane() - ps.pos[d][j]
+                                                   : ps.pos[d][j];
+              rji[d] = xj - xi[d];
+              r2 += rji[d] * rji[d];
+              dn += rji[d] * n[d];
+              const Real e = xj - t[d];
+              dt2 += e * e;
+            }
+            if (r2 >= s2)
+              continue;
+            if (r2 < near2)
+              occupied = dn > cos45 * std::sqrt(r2);
+            else
+              occupied = dt2 < h2;
           }
-          if (r2 >= s2)
-            continue;
-          if (r2 < near2)
-            occupied = dn > cos45 * std::sqrt(r2);
-          else
-            occupied = dt2 < h2;
-        }
       ps.surface[i] = !occupied;
     }
   });
@@ -473,7 +500,7 @@ void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC
 template <int D>
 RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
                                const WendlandC2<D> &kernel, const Physics &phy) {
-  const Sources<D> src(ps);
+  const Sources<D> src(ps, grid);
   const Real *const *X = src.X, *const *U = src.U, *const *G = src.G;
   const Real *rho = src.rho, *p = src.p;
   const Real s2 = kernel.support2, h = kernel.h;
@@ -482,6 +509,7 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   const Real eta2 = Real(0.01) * h * h;
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
+  const bool no_tension = !phy.wall_tension;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
@@ -520,8 +548,9 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
       const Real uxi = U[0][i], uyi = U[1][i], uzi = D == 3 ? U[D - 1][i] : Real(0);
       const Real gxi = G[0][i], gyi = G[1][i], gzi = D == 3 ? G[D - 1][i] : Real(0);
       const Real ri = rho[i], pi_ = p[i];
-      // Eq. 6 acts between a free-surface fluid particle and a ghost particle.
-      const Real surf = treat && ps.surface[i] ? Real(1) : Real(0);
+      // Eq. 6 acts between a free-surface fluid particle and a ghost particle (every fluid
+      // particle when walls carry no tension).
+      const Real surf = no_tension || (treat && ps.surface[i]) ? Real(1) : Real(0);
       Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
 #pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz)
       for (std::ptrdiff_t j = 0; j < np; ++j) {

@@ -44,6 +44,50 @@ double probe_pressure(const ParticleStore<D> &ps, const CellGrid<D> &grid,
 }
 
 template <int D>
+std::array<double, D> body_pressure_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                                          const WendlandC2<D> &kernel, std::uint8_t body,
+                                          bool eq6) {
+  // Serial, in store order: the log is the same bits at any thread count.
+  std::array<double, D> f{};
+  const bool mirror = D == 3 && grid.has_symmetry_plane();
+  const Real y0 = grid.symmetry_plane();
+  const bool surface = eq6 && !ps.surface.empty();
+  for (std::size_t g = 0; g < ps.size(); ++g) {
+    if (ps.kind[g] != static_cast<std::uint8_t>(Kind::ghost) || ps.body[g] != body)
+      continue;
+    std::array<Real, D> xg;
+    for (int c = 0; c < D; ++c)
+      xg[c] = ps.pos[c][g];
+    IndexRange rows[CellGrid<D>::rows];
+    const int nr = grid.neighbour_rows_of_point(xg, rows);
+    const double vg = double(ps.mass[g]) / ps.rho[g];
+    const int sweeps = mirror && xg[1] - y0 < kernel.support ? 2 : 1;
+    for (int sweep = 0; sweep < sweeps; ++sweep)
+      for (int r = 0; r < nr; ++r)
+        for (std::uint32_t i = rows[r].begin; i < rows[r].end; ++i) {
+          if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
+            continue;
+          std::array<Real, D> d; // r_i - r_g
+          Real r2 = 0;
+          for (int c = 0; c < D; ++c) {
+            const Real xi = c == 1 && sweep == 1 ? Real(2) * y0 - ps.pos[c][i] : ps.pos[c][i];
+            d[c] = xi - xg[c];
+            r2 += d[c] * d[c];
+          }
+          if (!(r2 < kernel.support2))
+            continue;
+          double psum = double(ps.p[i]) + ps.p[g];
+          if (surface && ps.surface[i] && psum < 0)
+            psum = 0; // Eq. 6
+          const double k = vg * ps.mass[i] / ps.rho[i] * psum * kernel.F(r2);
+          for (int c = 0; c < D; ++c)
+            f[c] += k * d[c];
+        }
+  }
+  return f;
+}
+
+template <int D>
 double fluid_indicator(const ParticleStore<D> &ps, const CellGrid<D> &grid,
                        const WendlandC2<D> &kernel, const std::array<Real, D> &x) {
   double s = 0;
@@ -85,6 +129,8 @@ template <int D> double front_position(const ParticleStore<D> &ps) {
 }
 
 #define SPH_INSTANTIATE(D)                                                                         \
+  template std::array<double, D> body_pressure_force<D>(                                           \
+      const ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &, std::uint8_t, bool);   \
   template double probe_pressure<D>(const ParticleStore<D> &, const CellGrid<D> &,                 \
                                     const WendlandC2<D> &, const Physics &,                        \
                                     const std::array<Real, D> &);                                  \

@@ -1,11 +1,14 @@
 #include "sph/run.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <sstream>
+#include <stdexcept>
 
 #include "sph/probes.hpp"
 #include "sph/snapshot.hpp"
@@ -26,7 +29,11 @@ namespace fs = std::filesystem;
 /// Appends rows to monitors.csv: time and every probe the case asks for.
 template <int D> class Monitors {
 public:
-  Monitors(const Case &c, const fs::path &file, double t_resume, bool resume) : c_(c), file_(file) {
+  // On resume, `first` is the index of the first row the resumed run writes (row j is at time
+  // j * every): the rows before it are kept, so that the log continues seamlessly. A row cut short
+  // by a killed run, or one that does not parse, is dropped.
+  Monitors(const Case &c, const fs::path &file, std::int64_t first, double every, bool resume)
+      : c_(c), file_(file) {
     std::ostringstream head;
     head << "time,max_speed";
     if (c.front_position)
@@ -35,23 +42,39 @@ public:
       head << ",p_" << p.name;
     for (auto &g : c.wave_gauges)
       head << ",eta_" << g.name;
-    // On resume keep the rows up to the resume time, so the log continues seamlessly.
+    if (c.hull) // pressure force on the hull [N] (the half hull in a half-ship scene)
+      head << (D == 3 ? ",force_hull_x,force_hull_y,force_hull_z" : ",force_hull_x,force_hull_z");
+    if (c.open_boundary) // Section 2.3: mass in the tank and through the buffers [kg]
+      head << ",mass_fluid,mass_in,mass_out,mass_removed,mass_lost,lost";
+    const std::string header = head.str();
     std::string kept;
     if (resume && fs::exists(file)) {
-      std::ifstream in(file);
-      std::string line;
-      std::getline(in, line);
-      while (std::getline(in, line)) {
-        if (line.empty())
+      std::ifstream in(file, std::ios::binary);
+      const std::string text{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+      std::size_t at = text.find('\n'); // after the header; rows have as many columns as it
+      const auto columns = std::count(text.begin(), text.begin() + std::min(at, text.size()), ',');
+      while (at != std::string::npos && at + 1 < text.size()) {
+        const std::size_t end = text.find('\n', at + 1);
+        if (end == std::string::npos)
+          break; // the last row was cut short
+        const std::string line = text.substr(at + 1, end - at - 1);
+        at = end;
+        char *stop = nullptr;
+        const double t = std::strtod(line.c_str(), &stop);
+        if (line.empty() || stop == line.c_str() || *stop != ',' || !std::isfinite(t) ||
+            std::count(line.begin(), line.end(), ',') != columns)
           continue;
-        if (std::stod(line.substr(0, line.find(','))) <= t_resume * (1 + 1e-12) + 1e-15)
+        if (std::llround(t / every) < first)
           kept += line + "\n";
       }
     }
     const fs::path tmp = file.string() + ".tmp";
     {
       std::ofstream out(tmp, std::ios::trunc);
-      out << head.str() << "\n" << kept;
+      out << header << "\n" << kept;
+      out.close();
+      if (!out)
+        throw std::runtime_error("cannot write " + tmp.string());
     }
     fs::rename(tmp, file);
     out_.open(file, std::ios::app);
@@ -92,6 +115,22 @@ public:
         out_ << "," << wave_gauge<D>(ps, s.grid(), s.kernel(), x, zmin, zmax + 2 * c_.dx, c_.dx);
       }
     }
+    if (c_.hull) {
+      const auto f = body_pressure_force<D>(ps, s.grid(), s.kernel(),
+                                            static_cast<std::uint8_t>(2 + c_.obstacles.size()),
+                                            /*eq6=*/false); // the surface flags are a stage old
+      for (int d = 0; d < D; ++d)
+        out_ << "," << f[d];
+    }
+    if (const OpenBoundary<D> *ob = s.open_boundary()) {
+      double mass = 0;
+      for (std::size_t i = 0; i < ps.size(); ++i)
+        if (ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid))
+          mass += ps.mass[i];
+      const OpenBoundaryTotals &t = ob->totals();
+      out_ << "," << mass << "," << t.mass_in << "," << t.mass_out << "," << t.mass_removed << ","
+           << t.mass_lost << "," << t.lost;
+    }
     out_ << "\n";
     out_.flush();
   }
@@ -109,7 +148,8 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   read_snapshot(opt.input, ps, meta);
   const double t0 = opt.resume ? meta.time : 0.0;
   const std::int64_t step0 = opt.resume ? meta.step : 0;
-  Solver<D> solver(c, std::move(ps), t0, step0);
+  Solver<D> solver(c, std::move(ps), t0, step0,
+                   opt.resume ? meta.counters : std::map<std::string, double>{});
 
   SnapshotMeta out_meta;
   out_meta.dx = c.dx;
@@ -139,12 +179,13 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
       const SnapshotMeta m = read_snapshot_meta(f);
       series[k] = XdmfEntry{snapshot_name(k), m.time, read_snapshot_size(f), D};
     }
-  Monitors<D> monitors(c, opt.out_dir / "monitors.csv", t0, opt.resume);
+  Monitors<D> monitors(c, opt.out_dir / "monitors.csv", next_mon, mon_dt, opt.resume);
 
   auto write_snap = [&](std::int64_t k) {
     solver.refresh();
     out_meta.time = solver.time();
     out_meta.step = solver.step();
+    out_meta.counters = solver.counters();
     write_snapshot(opt.out_dir / snapshot_name(k), solver.particles(), out_meta);
     series[k] = XdmfEntry{snapshot_name(k), solver.time(), solver.particles().size(), D};
     std::vector<XdmfEntry> v;
@@ -161,14 +202,16 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   RunResult res;
   const double eps = 1e-12 * std::max(1.0, c.t_end);
 
+  // The monitor row goes first: a run killed between the two resumes from the previous
+  // snapshot and writes the row again; the other order would lose the row.
   auto outputs_due = [&] {
-    if (next_snap * snap_dt <= solver.time() + eps || solver.time() >= c.t_end - eps) {
-      write_snap(next_snap);
-      next_snap = index_after(solver.time(), snap_dt);
-    }
     if (next_mon * mon_dt <= solver.time() + eps) {
       monitors.record(solver);
       next_mon = index_after(solver.time(), mon_dt);
+    }
+    if (next_snap * snap_dt <= solver.time() + eps || solver.time() >= c.t_end - eps) {
+      write_snap(next_snap);
+      next_snap = index_after(solver.time(), snap_dt);
     }
   };
   if (!opt.resume)

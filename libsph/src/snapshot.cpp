@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <system_error>
@@ -185,6 +186,8 @@ Hid particle_dcpl(const Ctx &c, hsize_t n, hsize_t cols, bool compress) {
     c.check(H5Pset_shuffle(dcpl), "cannot set shuffle filter");
     c.check(H5Pset_deflate(dcpl, 1), "cannot set deflate filter");
   }
+  // A checksum per chunk: damaged particle data is an error on read, never a silent state.
+  c.check(H5Pset_fletcher32(dcpl), "cannot set fletcher32 filter");
   return dcpl;
 }
 
@@ -302,7 +305,14 @@ void write_snapshot_file(const Ctx &c, const fs::path &tmp, const ParticleStore<
            std::to_string(D) + "-D");
 
   const bool compress = deflate_available();
-  Hid f = c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose,
+  // The HDF5 1.8 file format or later: its superblock, object headers and link storage carry
+  // checksums, which HDF5 verifies before parsing them. The earliest format has none, and the
+  // fuzz test (tests/reliability) found damaged files of that format that crash HDF5 1.10 while it
+  // parses a local heap; with checksums a damaged file is an error.
+  Hid fapl = c.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create property list");
+  c.check(H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST),
+          "cannot set the file format version");
+  Hid f = c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose,
                   "cannot create temporary file '" + tmp.string() + "'");
   {
     write_attr(c, f, "time", meta.time);
@@ -314,6 +324,16 @@ void write_snapshot_file(const Ctx &c, const fs::path &tmp, const ParticleStore<
     write_attr(c, f, "dimension", static_cast<int>(D));
     write_string_attr(c, f, "format", snapshot_format);
     write_string_attr(c, f, "case_name", meta.case_name);
+    if (!meta.counters.empty()) {
+      std::string text;
+      char buf[64];
+      for (const auto &[key, value] : meta.counters) {
+        std::snprintf(buf, sizeof buf, " %.17g\n", value);
+        text += key;
+        text += buf;
+      }
+      write_string_attr(c, f, "counters", text);
+    }
     write_string_dataset(c, f, "case", meta.case_text);
 
     Hid g = c.check(H5Gcreate2(f, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose,
@@ -457,6 +477,21 @@ SnapshotMeta read_meta(const Ctx &c, hid_t f) {
   m.c0 = read_attr<double>(c, f, "c0");
   m.rho0 = read_attr<double>(c, f, "rho0");
   m.case_name = read_string_attr(c, f, "case_name");
+  const htri_t has_counters = H5Aexists(f, "counters");
+  if (has_counters < 0)
+    c.fail_h5("cannot look up attribute 'counters'");
+  if (has_counters > 0) {
+    std::istringstream in(read_string_attr(c, f, "counters"));
+    std::string line;
+    while (std::getline(in, line)) {
+      const auto sp = line.find(' ');
+      char *end = nullptr;
+      const double v = sp == std::string::npos ? 0.0 : std::strtod(line.c_str() + sp + 1, &end);
+      if (sp == std::string::npos || sp == 0 || end == line.c_str() + sp + 1 || *end != '\0')
+        c.fail("attribute 'counters': malformed line '" + line + "'");
+      m.counters[line.substr(0, sp)] = v;
+    }
+  }
   Hid ds = open_dataset(c, f, "/case");
   m.case_text = read_string(c, ds, false, "dataset '/case'");
   return m;
@@ -483,7 +518,7 @@ template <class T>
 void read_dataset(const Ctx &c, hid_t g, const char *name, hsize_t n, hsize_t cols,
                   std::vector<T> &out) {
   const std::string path = std::string("/particles/") + name;
-  Hid ds = open_dataset(c, g, name);
+  Hid ds = open_dataset(c, g, path); // the absolute path, so that messages name it in full
   const auto dims = shape_of(c, ds, path);
   if (cols == 0 && dims[1] != 0)
     c.fail("dataset '" + path + "' has rank 2, expected rank 1");

@@ -16,7 +16,8 @@ double default_cfl(Integrator in) {
 } // namespace
 
 template <int D>
-Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int64_t step)
+Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int64_t step,
+                  const std::map<std::string, double> &counters)
     : case_(c), integrator_(c.integrator), cfl_(c.cfl > 0 ? c.cfl : default_cfl(c.integrator)),
       kernel_(c.h_over_dx * c.dx), ps_(std::move(particles)), t_(t), step_(step) {
   if (c.dimension != D)
@@ -46,6 +47,9 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
     body_no_slip_[1] = c.tank->slip == Slip::no_slip;
   for (std::size_t k = 0; k < c.obstacles.size(); ++k)
     body_no_slip_[2 + k] = c.obstacles[k].slip == Slip::no_slip;
+  // The hull (libgeom): the body after the obstacles.
+  if (c.hull)
+    body_no_slip_[2 + c.obstacles.size()] = c.hull->slip == Slip::no_slip;
   for (std::size_t i = 0; i < ps_.size(); ++i)
     if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::ghost)) {
       feat_.ghosts = true;
@@ -56,6 +60,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   feat_.density_diffusion = c.delta > 0;
   feat_.laminar_viscosity = c.kinematic_viscosity > 0;
   phy_.negative_pressure_treatment = feat_.free_surface;
+  phy_.wall_tension = c.wall_tension;
   phy_.no_slip = feat_.no_slip;
 
   WorkLayout layout;
@@ -91,6 +96,28 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   }
   hi[D - 1] += 0.5 * (hi[D - 1] - lo[D - 1]);
   grid_.setup(lo, hi, cell);
+  if (D == 3 && c.tank && c.tank->symmetry_min_y) {
+    feat_.symmetry_plane = true;
+    grid_.set_symmetry_plane(Real(c.tank->min[1]));
+  }
+
+  if (c.open_boundary) {
+    feat_.open_boundary = true;
+    ob_.emplace(c, ps_, counters);
+    // The pool: room for a few buffers' worth of particles more than now, so that the count
+    // can swing (the ramp, splashes) without reallocating during the run.
+    std::size_t buffers = 0;
+    for (auto k : ps_.kind)
+      buffers += k == static_cast<std::uint8_t>(Kind::inflow) ||
+                 k == static_cast<std::uint8_t>(Kind::outflow);
+    ps_.reserve_all(ps_.size() + 2 * buffers + 1024);
+    if (ob_->apply(ps_, t_))
+      ps_.set_layout(ps_.layout());
+  }
+}
+
+template <int D> std::map<std::string, double> Solver<D>::counters() const {
+  return ob_ ? ob_->counters() : std::map<std::string, double>{};
 }
 
 template <int D> std::size_t Solver<D>::fluid_count() const {
@@ -104,7 +131,12 @@ template <int D> void Solver<D>::refresh() {
 }
 
 // The right-hand side, in the paper's order.
-template <int D> void Solver<D>::evaluate(bool first_stage) {
+template <int D> void Solver<D>::evaluate(bool first_stage, double t) {
+  // While the stream ramps up, the whole tank is accelerated with it (a uniform body force
+  // dU/dt along x), as a towing-tank carriage starts: the uniform stream stays an exact
+  // solution and the free surface is not heaped up against the inflow.
+  if (ob_)
+    phy_.g[0] = case_.gravity[0] + ob_->stream_acceleration(t);
   equation_of_state(ps_, phy_);
   if (feat_.ghosts)
     ghost_pressure(ps_, grid_, kernel_, phy_);
@@ -114,6 +146,16 @@ template <int D> void Solver<D>::evaluate(bool first_stage) {
   if (surface)
     free_surface(ps_, grid_, kernel_);
   bounds_ = continuity_momentum(ps_, grid_, kernel_, phy_);
+  // Buffer particles have frozen rates, but they ramp up with the stream like the rest.
+  if (ob_ && phy_.g[0] != case_.gravity[0]) {
+    const Real a = Real(phy_.g[0] - case_.gravity[0]);
+    const std::size_t n = ps_.size();
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i)
+      if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::inflow) ||
+          ps_.kind[i] == static_cast<std::uint8_t>(Kind::outflow))
+        ps_.acc[0][i] = a;
+  }
 }
 
 template <int D> double Solver<D>::stable_dt() const {
@@ -156,7 +198,7 @@ template <int D> void Solver<D>::check_finite() const {
 
 template <int D> double Solver<D>::advance(double dt_max) {
   refresh();
-  evaluate(true);
+  evaluate(true, t_);
   check_finite();
   double dt = std::min(stable_dt(), dt_max);
   if (integrator_ == Integrator::rk4)
@@ -166,6 +208,20 @@ template <int D> double Solver<D>::advance(double dt_max) {
   dt_ = dt;
   t_ += dt;
   ++step_;
+  if (feat_.symmetry_plane) {
+    // A particle that stepped across the symmetry plane is reflected back (its image would
+    // have taken its place).
+    const Real y0 = grid_.symmetry_plane();
+    const std::size_t n = ps_.size();
+#pragma omp parallel for schedule(static)
+    for (std::size_t i = 0; i < n; ++i)
+      if (ps_.pos[1][i] < y0 && ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost)) {
+        ps_.pos[1][i] = Real(2) * y0 - ps_.pos[1][i];
+        ps_.vel[1][i] = -ps_.vel[1][i];
+      }
+  }
+  if (ob_ && ob_->apply(ps_, t_))
+    ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields
   return dt;
 }
 
@@ -192,7 +248,7 @@ template <int D> void Solver<D>::step_rk4(double dt) {
     P.rho[i] += h2 * P.drho[i];
   }
   for (int stage = 2; stage <= 4; ++stage) {
-    evaluate(false);
+    evaluate(false, t_ + (stage == 4 ? dt : 0.5 * dt));
     const Real c = stage == 4 ? Real(1) : Real(2); // weight in the sum
     const Real a = stage == 2 ? h2 : h1;           // y = y0 + a k
 #pragma omp parallel for schedule(static)
@@ -238,7 +294,7 @@ template <int D> void Solver<D>::step_symplectic(double dt) {
     P.rho0[i] = P.rho[i];
     P.rho[i] += h2 * P.drho[i];
   }
-  evaluate(false);
+  evaluate(false, t_ + 0.5 * dt);
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     const Real w = P.fluid_weight[i];

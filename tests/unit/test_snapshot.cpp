@@ -2,6 +2,7 @@
 #include "sph/snapshot.hpp"
 
 #include <gtest/gtest.h>
+#include <hdf5.h>
 
 #include <unistd.h>
 
@@ -220,16 +221,18 @@ TEST_F(SnapshotTest, ForeignAndMissingFilesThrow) {
 }
 
 TEST_F(SnapshotTest, MissingDatasetIsNamed) {
-  // Rename the link "density" by patching its name in the group's name heap (the default
-  // file format has no checksums), giving a valid HDF5 file without /particles/density.
+  // Delete the link "density" through HDF5 (the file format carries checksums, so patching
+  // bytes would only make it unreadable), giving a valid HDF5 file without /particles/density.
   const fs::path file = dir_ / "nodensity.h5";
   SnapshotMeta meta = some_meta();
   meta.case_text = "short";
   sph::write_snapshot(file, random_store<2>(64, 6), meta);
-  std::string bytes = slurp(file);
-  ASSERT_EQ(count(bytes, "density"), 1u);
-  bytes.replace(bytes.find("density"), 7, "densitx");
-  std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
+  {
+    const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    ASSERT_GE(H5Ldelete(f, "/particles/density", H5P_DEFAULT), 0);
+    H5Fclose(f);
+  }
 
   EXPECT_NO_THROW(sph::read_snapshot_meta(file)); // still a valid file
   ParticleStore<2> ps = random_store<2>(3, 7);

@@ -6,12 +6,14 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <numbers>
 #include <sstream>
 #include <stdexcept>
 
 #include "geom/box_scene.hpp"
 #include "post/series.hpp"
+#include "sph/kernel.hpp"
 #include "sph/run.hpp"
 #include "sph/snapshot.hpp"
 
@@ -118,13 +120,15 @@ struct Ran {
 
 /// Loads cases/<name>/case.toml, applies resolution and variant, fills it, runs it in `dir`.
 Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::path &work,
-              const std::string &tag) {
+              const std::string &tag, const std::function<void(sph::Case &)> &adjust = {}) {
   Ran r;
   r.c = sph::read_case(source_dir() / "cases" / name / "case.toml");
   r.c.dx = dx;
   r.c.h_over_dx = v.h_over_dx;
   r.c.integrator = v.integrator;
   r.c.cfl = 0;
+  if (adjust)
+    adjust(r.c);
   r.dir = work / (name + "_" + tag + "_" + v.name());
   fs::remove_all(r.dir);
   fs::create_directories(r.dir);
@@ -183,7 +187,103 @@ template <int D> double pressure_l2(const fs::path &snap, double rho0, double g,
   return std::sqrt(num / den);
 }
 
+/// Smallest kernel sum sum_j W_ij V_j (fluid, buffer and ghost particles j) over the fluid
+/// particles in the slab one support downstream of the inflow, x_in1 <= x < x_in1 + 2h, below the
+/// free surface's reach (z < level - 2h): a gap behind the inflow shows as a low sum.
+template <int D> double min_kernel_sum_behind_inflow(const fs::path &snap, const sph::Case &c) {
+  sph::ParticleStore<D> ps;
+  sph::SnapshotMeta m;
+  sph::read_snapshot(snap, ps, m);
+  const sph::WendlandC2<D> w(m.h);
+  const double x0 = c.tank->min[0] + c.open_boundary->inflow_length, x1 = x0 + 2 * m.h;
+  const double zmax = c.open_boundary->water_level - 2 * m.h;
+  double lowest = 1e300;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind_of(i) != sph::Kind::fluid || ps.pos[0][i] < x0 || ps.pos[0][i] >= x1 ||
+        ps.pos[D - 1][i] >= zmax)
+      continue;
+    double sum = 0;
+    for (std::size_t j = 0; j < ps.size(); ++j) {
+      double r2 = 0;
+      for (int d = 0; d < D; ++d) {
+        const double e = double(ps.pos[d][i]) - ps.pos[d][j];
+        r2 += e * e;
+      }
+      if (r2 < w.support2)
+        sum += w.W(sph::Real(r2)) * ps.mass[j] / ps.rho[j];
+    }
+    lowest = std::min(lowest, sum);
+  }
+  return lowest;
+}
+
 } // namespace
+
+Result uniform_stream(int dim, int n, const Variant &v, const fs::path &work) {
+  const std::string name = dim == 2 ? "uniform_stream_2d" : "uniform_stream_3d";
+  const sph::Case c0 = sph::read_case(source_dir() / "cases" / name / "case.toml");
+  const double depth = c0.open_boundary->water_level - c0.tank->min[dim - 1];
+  const double dx = depth / n;
+  Ran r = run_scene(name, dx, v, work, tag(n), [&](sph::Case &c) {
+    // The buffers stay one kernel support (2h) deep at every resolution.
+    const double support = 2 * c.h_over_dx * c.dx;
+    c.open_boundary->inflow_length = std::max(c.open_boundary->inflow_length, support);
+    c.open_boundary->outflow_length = std::max(c.open_boundary->outflow_length, support);
+  });
+  Result res = base(name, r, n, v);
+  const auto mon = read_csv(r.dir / "monitors.csv");
+  const auto t = column(mon, "time"), mass = column(mon, "mass_fluid"),
+             m_in = column(mon, "mass_in"), m_out = column(mon, "mass_out"),
+             lost = column(mon, "lost");
+  const double ramp = r.c.open_boundary->ramp_time, level = r.c.open_boundary->water_level;
+  // After the ramp: time-averaged fluxes through the inflow and the outflow (the totals' slopes
+  // between the end of the ramp and the end), the tank's fluid mass against its initial value,
+  // and the free surface at the gauges against the still level.
+  std::size_t k0 = 0;
+  while (k0 + 1 < t.size() && t[k0] < ramp - 1e-9)
+    ++k0;
+  const std::size_t k1 = t.size() - 1;
+  const double flux_in = (m_in[k1] - m_in[k0]) / (t[k1] - t[k0]);
+  const double flux_out = (m_out[k1] - m_out[k0]) / (t[k1] - t[k0]);
+  // The fluid mass moves in steps of whole particles: a buffer converts a lattice layer at a time,
+  // so the instantaneous mass swings by up to one layer (dx / L of the tank) between the two
+  // conversions. The drift is the time-averaged mass against the initial one; the swing is
+  // reported beside it.
+  double mass_dev = 0, mass_swing = 0, eta_dev = 0, mass_mean = 0;
+  for (std::size_t k = k0; k <= k1; ++k) {
+    mass_swing = std::max(mass_swing, std::abs(mass[k] - mass[0]) / mass[0]);
+    mass_mean += mass[k] / double(k1 - k0 + 1);
+  }
+  mass_dev = std::abs(mass_mean - mass[0]) / mass[0];
+  for (auto &[col, vals] : mon)
+    if (col.rfind("eta_", 0) == 0)
+      for (std::size_t k = k0; k <= k1; ++k)
+        eta_dev = std::max(eta_dev, std::abs(std::stod(vals[k]) - level) / dx);
+  double ksum = 1e300;
+  for (const auto &snap : post::list_snapshots(r.dir)) {
+    sph::SnapshotMeta m = sph::read_snapshot_meta(snap);
+    if (m.time < ramp - 1e-9)
+      continue;
+    ksum = std::min(ksum, dim == 2 ? min_kernel_sum_behind_inflow<2>(snap, r.c)
+                                   : min_kernel_sum_behind_inflow<3>(snap, r.c));
+  }
+  res.errors = {{"flux_mismatch", std::abs(flux_in - flux_out) / flux_in},
+                {"mass_drift", mass_dev},
+                {"surface_dev_over_dx", eta_dev},
+                {"one_minus_min_kernel_sum", 1 - ksum}};
+  res.figures = {{"t_end", t[k1]},
+                 {"flux_in_kg_per_s", flux_in},
+                 {"flux_out_kg_per_s", flux_out},
+                 {"min_kernel_sum", ksum},
+                 {"lost_particles", lost[k1]},
+                 {"flow_throughs", (t[k1] - ramp) * r.c.open_boundary->velocity /
+                                       (r.c.tank->max[0] - r.c.tank->min[0])},
+                 {"mass_swing_max", mass_swing},
+                 {"layer_mass_fraction",
+                  dx / (r.c.tank->max[0] - r.c.tank->min[0] - r.c.open_boundary->inflow_length -
+                        r.c.open_boundary->outflow_length)}};
+  return res;
+}
 
 Result still_water(int dim, int n, const Variant &v, const fs::path &work) {
   const std::string name = dim == 2 ? "still_water_2d" : "still_water_3d";

@@ -43,6 +43,12 @@ Result dam_break_buchner(int n, const Variant &v, const std::filesystem::path &w
 /// 4. Standing wave, d/dx = n: period error against linear theory and the damping rate.
 Result standing_wave(int n, const Variant &v, const std::filesystem::path &work);
 
+/// 5. Uniform stream through an empty tank with open boundaries (issue 5), depth/dx = n: the
+///    mismatch of the time-averaged mass fluxes through inflow and outflow, the drift of the fluid
+///    mass, the free surface's largest deviation from the still level (in dx) after the ramp, and
+///    1 - the smallest kernel sum one support downstream of the inflow.
+Result uniform_stream(int dim, int n, const Variant &v, const std::filesystem::path &work);
+
 /// Appends result rows (one per error) to a work_precision.csv, writing the header if new.
 void append_csv(const std::filesystem::path &csv, const Result &r);
 

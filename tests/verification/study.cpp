@@ -142,5 +142,13 @@ int main(int argc, char **argv) {
     for (int n : {40, 60, 80})
       report(d, [&] { return verify::standing_wave(n, rk4, work); });
   });
+  run("uniform_stream_2d", [&](const fs::path &d) {
+    for (int n : {15, 25, 40})
+      report(d, [&] { return verify::uniform_stream(2, n, rk4, work); });
+  });
+  run("uniform_stream_3d", [&](const fs::path &d) {
+    for (int n : {10, 15, 20})
+      report(d, [&] { return verify::uniform_stream(3, n, rk4, work); });
+  });
   return 0;
 }

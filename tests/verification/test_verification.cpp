@@ -69,3 +69,27 @@ TEST(Verification, StandingWavePeriod) {
   EXPECT_LE(r.errors[0].second, 0.01); // period within 1 % of linear theory
   EXPECT_GT(r.figures[2].second, 0.0); // damped, not growing
 }
+
+// Issue 5, scene 1: a uniform stream through an empty tank, inflow and outflow buffers.
+void expect_uniform_stream(const verify::Result &r) {
+  EXPECT_LE(r.errors[0].second, 0.01);  // time-averaged fluxes in and out agree within 1 %
+  EXPECT_LE(r.errors[1].second, 0.005); // time-averaged fluid mass within 0.5 % of the initial
+  // and at no moment off by more than one lattice layer's worth (plus the 0.5 %)
+  EXPECT_LE(r.figures[6].second, r.figures[7].second * 1.05 + 0.005);
+  EXPECT_LE(r.errors[2].second, 0.5);   // free surface within 0.5 dx of the still level
+  EXPECT_LE(r.errors[3].second, 0.05);  // kernel sum behind the inflow above 0.95: no gap
+  EXPECT_GE(r.figures[5].second, 4.99); // five flow-through times after the ramp
+  EXPECT_EQ(r.figures[4].second, 0.0);  // nothing left the tank
+}
+
+TEST(Verification, UniformStream2D) {
+  const auto r = verify::uniform_stream(2, 25, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  expect_uniform_stream(r);
+}
+
+TEST(Verification, UniformStream3D) {
+  const auto r = verify::uniform_stream(3, 15, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  expect_uniform_stream(r);
+}

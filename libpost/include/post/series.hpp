@@ -4,6 +4,9 @@
 #include <filesystem>
 #include <vector>
 
+#include "sph/particles.hpp"
+#include "sph/snapshot.hpp"
+
 namespace post {
 
 /// The snapshot files snap_NNNNNN.h5 in a folder, in order.
@@ -22,5 +25,10 @@ struct SnapshotSummary {
 
 /// Reads one snapshot (any dimension) and summarises it; throws sph::SnapshotError.
 SnapshotSummary summarise(const std::filesystem::path &file);
+
+/// Summarises particles already read from `file`.
+template <int D>
+SnapshotSummary summarise(const sph::ParticleStore<D> &ps, const sph::SnapshotMeta &meta,
+                          const std::filesystem::path &file);
 
 } // namespace post

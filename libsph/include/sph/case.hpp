@@ -27,6 +27,21 @@ struct TankSpec {
   Vec3d min{}, max{};   // inner faces of the walls [m]
   bool open_top = true; // no wall on the top face
   Slip slip = Slip::free_slip;
+  // 3D half-ship scenes: the y-min face is a symmetry plane (the centreplane), not a wall. No
+  // ghost particles are made behind it; the solver mirrors the particles near it.
+  bool symmetry_min_y = false;
+};
+
+/// [open_boundary]: the uniform-flow tank of the paper's Section 2.3, flow along +x. The inflow
+/// buffer is the slab [tank.min.x, tank.min.x + inflow_length], the outflow buffer
+/// [tank.max.x - outflow_length, tank.max.x]; the tank has no wall on its two x faces. Lattice
+/// sites of the fluid blocks inside a buffer are buffer particles (Kind::inflow / Kind::outflow).
+struct OpenBoundarySpec {
+  double velocity = 0.0;       // U [m/s] along +x
+  double ramp_time = 0.0;      // [s]: U(t) rises smoothly from 0 to U over this time; 0: impulsive
+  double inflow_length = 0.0;  // [m], at least the kernel support 2h
+  double outflow_length = 0.0; // [m], at least the kernel support 2h
+  double water_level = 0.0;    // still-water level [m] (z; y in 2D): new inflow layers below it
 };
 
 /// [[geometry.fluid]]: a block of fluid particles on the lattice.
@@ -45,6 +60,25 @@ struct ObstacleSpec {
   Slip slip = Slip::no_slip;
 };
 
+/// [geometry.hull]: a ship hull from a mesh file (STL, OBJ, PLY, ...), filled by kcs-prep (libgeom)
+/// with fixed ghost particles. Ship axes of the file (after `scale`): x from the aft perpendicular
+/// (x = 0) to the forward perpendicular (x = lpp), z up, z = 0 the design waterline. In the tank
+/// the bow faces the inflow at min x: the hull is turned 180 degrees about z (a rotation, so the
+/// mesh orientation is kept) after trim and sinkage.
+struct HullSpec {
+  std::filesystem::path file;       // mesh file, relative paths against the case file's folder
+  double scale = 1.0;               // mesh units -> m
+  double lpp = 0.0;                 // length between perpendiculars [m] (after scale)
+  double trim_deg = 0.0;            // trim [deg] about the pivot, positive bow down
+  std::optional<Vec3d> pivot;       // ship axes [m] (y unused); default (lpp/2, 0, 0)
+  double sinkage = 0.0;             // [m], positive down
+  Vec3d fp_position{};              // tank position of the FP on the design waterline [m]
+  std::optional<double> extrude_to; // tank z [m] of the top of the vertical side extrusion
+  bool cap_deck = false;            // close an open deck (the highest open border)
+  int max_hole_edges = 16;          // holes of at most this many border edges are filled
+  Slip slip = Slip::no_slip;
+};
+
 /// [[output.pressure_probe]]: pressure at a point (a wall sensor), Shepard-interpolated from the
 /// fluid with the hydrostatic correction, as for ghost particles.
 struct PressureProbeSpec {
@@ -56,6 +90,47 @@ struct PressureProbeSpec {
 struct WaveGaugeSpec {
   std::string name;
   Vec3d position{}; // [m] horizontal position (z ignored)
+};
+
+/// [[post.gauge]]: a wave gauge of sph-post (Eq. 7), at a horizontal position in the [post] frame.
+struct PostGaugeSpec {
+  std::string name;
+  Vec3d position{};  // [m] (x[, y]) in the [post] frame: x from the FP, y from the centreplane
+  std::string group; // gauges of one group share a plot; "" -> "gauges"
+};
+
+/// [post]: what sph-post makes, and the frame of its products. The product frame is
+///   x_p = x_direction (x - x_fp),  y_p = y - y_centreplane,  z_p = z - water_level
+/// (tank coordinates x, y, z; in 2D only x_p and z_p). KCS scenes: the bow faces the inflow at
+/// tank min x, so x_fp is the tank x of the FP and x_direction "+x" (x from the FP to the stern).
+struct PostSpec {
+  // Products (sph-post --products overrides these switches)
+  bool particles = false;    // raw particles of each snapshot, .vtp with all fields
+  bool free_surface = false; // iso-surface (2D: contour) of the fluid indicator, .vtp + .pvd
+  bool gauges = false;       // wave gauges, CSV + PNG per group (Figs 9, 10)
+  bool mean_map = false;     // mean wave-height map, .vti + PNG (Fig. 11), 3D only
+  bool slices = false;       // velocity slices at slice_x, .vti + .pvd + PNG (Figs 5, 12), 3D only
+  bool hull_profile = false; // wave profile along the hull, CSV + PNG (Fig. 6), 3D only
+  // Frame
+  double x_fp = 0.0;          // tank x of the forward perpendicular [m]
+  int x_direction = 1;        // +1 ("+x") or -1 ("-x"): tank direction of x_p (FP towards stern)
+  double y_centreplane = 0.0; // tank y of the centreplane [m]
+  double water_level = 0.0;   // tank z of the still-water level [m] (y in 2D)
+  double lpp = 0.0;           // length between perpendiculars [m]; 0: plots in metres
+  // Interpolation grid of the free surface and the mean map [m]; 0: dx/2 (at most dx/2)
+  double grid_spacing = 0.0;
+  // Gauges: the 15 of Table 2 (KCS, x from the FP, y from the centreplane) and/or a list
+  bool kcs_table2 = false;
+  std::vector<PostGaugeSpec> gauges_list;
+  // Mean map: time window [s] (end 0: the last snapshot) and optional x_p-y_p extent [m]
+  double mean_map_start = 0.0, mean_map_end = 0.0;
+  std::optional<Vec3d> mean_map_min, mean_map_max;
+  // Velocity slices: planes at these x_p [m]
+  std::vector<double> slice_x;
+  // Hull profile: x_p range [m] (default [0, lpp]) and the solid index of the hull's ghost
+  // particles in the snapshots (-1: any solid)
+  std::optional<double> hull_x_min, hull_x_max;
+  int hull_body = -1;
 };
 
 struct Case {
@@ -79,6 +154,10 @@ struct Case {
   std::optional<TankSpec> tank;
   std::vector<FluidBlockSpec> fluid;
   std::vector<ObstacleSpec> obstacles;
+  std::optional<HullSpec> hull; // body 2 + obstacles.size()
+
+  // [open_boundary]
+  std::optional<OpenBoundarySpec> open_boundary;
 
   // [numerics]
   double h_over_dx = 2.0; // smoothing length h = h_over_dx * dx
@@ -87,8 +166,12 @@ struct Case {
   double delta = 0.1;                      // density diffusion, Eq. 4
   double alpha = 0.02;                     // artificial viscosity, Eq. 5
   bool negative_pressure_treatment = true; // Eq. 6 (only acts where there are solids)
-  double t_end = 0.0;                      // [s]
-  int threads = 0;                         // 0: OpenMP default
+  // false: Eq. 6's rule for every fluid particle, not only at the free surface: the pressure sum
+  // of a fluid and a ghost particle is never negative, so a wall never pulls the fluid and the
+  // flow may leave it (behind a transom stern). true: walls carry tension below the surface.
+  bool wall_tension = true;
+  double t_end = 0.0; // [s]
+  int threads = 0;    // 0: OpenMP default
 
   // [output]
   double snapshot_interval = 0.0; // [s]; 0: only the first and last state
@@ -96,6 +179,9 @@ struct Case {
   bool front_position = false;    // largest x of the fluid (dam-break surge front)
   std::vector<PressureProbeSpec> pressure_probes;
   std::vector<WaveGaugeSpec> wave_gauges;
+
+  // [post]
+  PostSpec post;
 
   // The case as text, stored in snapshots so that a run can be traced to its input.
   std::string source_text;

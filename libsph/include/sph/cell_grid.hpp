@@ -50,6 +50,16 @@ public:
 
   bool inside(const std::array<Real, D> &x) const;
 
+  /// A symmetry plane y = y0 (3D half-ship scenes): every pass that gathers over neighbours
+  /// also sees the mirror images (y -> 2 y0 - y, v_y -> -v_y) of the particles within the
+  /// support of the plane, so that nothing sticks to it and the kernel support stays full.
+  void set_symmetry_plane(Real y0) {
+    mirror_ = true;
+    mirror_y_ = y0;
+  }
+  bool has_symmetry_plane() const { return mirror_; }
+  Real symmetry_plane() const { return mirror_y_; }
+
   /// Bytes held by the grid (cell tables and the sort's work arrays).
   std::size_t bytes() const {
     return (cell_start_.capacity() + fluid_before_.capacity() + order_.capacity() +
@@ -59,6 +69,8 @@ public:
   }
 
 private:
+  bool mirror_ = false;
+  Real mirror_y_ = 0;
   /// Calls f(first_cell, end_cell) for each x-row of neighbour cells of c (3 in 2D, 9 in 3D)
   /// until f returns true.
   template <class F> void for_each_row(std::size_t c, F &&f) const;

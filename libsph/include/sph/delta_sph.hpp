@@ -33,6 +33,7 @@ struct Physics {
   double nu = 0;                            // laminar kinematic viscosity [m^2/s] (0: off)
   std::array<double, 3> g{};                // gravity, first D components used
   bool negative_pressure_treatment = false; // Eq. 6 (needs free_surface)
+  bool wall_tension = true;                 // false: Eq. 6's clipping for every fluid-ghost pair
   bool no_slip = false; // some solid is no-slip: ghost velocities are extrapolated
 };
 

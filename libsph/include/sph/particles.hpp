@@ -106,6 +106,16 @@ public:
     for_each_state_field([n](auto &v) { v.reserve(n); });
   }
 
+  /// Reserves room for n particles in the state fields and in the work fields the layout uses,
+  /// so that adding particles up to n (open boundaries) never reallocates.
+  void reserve_all(std::size_t n) {
+    reserve(n);
+    for_each_work_field([n](auto &v) {
+      if (!v.empty())
+        v.reserve(n);
+    });
+  }
+
   /// Appends one particle; velocity zero, pressure from the caller.
   std::size_t add(const std::array<Real, D> &x, Kind k, Real density, Real pressure, Real m,
                   std::uint8_t body_index = 0) {

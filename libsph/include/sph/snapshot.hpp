@@ -11,8 +11,11 @@
 //   /particles/id        N      uint32
 //   /case                scalar string (the case text, may be large)
 //   root attributes: time (double), step (int64), dx, h, c0, rho0 (double), dimension (int),
-//                    format (string), case_name (string)
-// Per-particle datasets are chunked, with shuffle + deflate level 1 where deflate is available.
+//                    format (string), case_name (string), counters (string, optional: running
+//                    totals for a bit-for-bit restart, one "name value" per line)
+// Per-particle datasets are chunked, with shuffle + deflate level 1 where deflate is available
+// and a Fletcher-32 checksum per chunk; the file uses the HDF5 1.8 format or later, whose
+// metadata carries checksums too, so a damaged file is an error, never a silent state.
 //
 // Writing is crash-safe: the file is written as "<file>.tmp" in the same directory, flushed,
 // closed, synced to disk and then renamed onto the final name, so a reader never sees a partial
@@ -24,6 +27,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -49,6 +53,10 @@ struct SnapshotMeta {
   double rho0 = 1000;
   std::string case_text;
   std::string case_name;
+  // Running totals a restart needs to continue bit for bit (open-boundary mass and particle
+  // counters, the next particle id), by name; root attribute `counters`, one "name value" per
+  // line, values written with 17 significant digits. Absent in older files: empty.
+  std::map<std::string, double> counters;
 
   bool operator==(const SnapshotMeta &) const = default;
 };

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -11,6 +13,7 @@
 #include "sph/cell_grid.hpp"
 #include "sph/delta_sph.hpp"
 #include "sph/kernel.hpp"
+#include "sph/open_boundary.hpp"
 #include "sph/particles.hpp"
 
 namespace sph {
@@ -28,12 +31,21 @@ struct SceneFeatures {
   bool free_surface = false; // detection for Eq. 6 (needs ghosts and the treatment on)
   bool density_diffusion = false;
   bool laminar_viscosity = false;
+  bool open_boundary = false;  // inflow/outflow buffers (Section 2.3)
+  bool symmetry_plane = false; // half ship: mirror images across y = tank.min.y
 };
 
 template <int D> class Solver {
 public:
-  /// Takes the particles (from kcs-prep or a snapshot) at time t after `step` steps.
-  Solver(const Case &c, ParticleStore<D> particles, double t = 0.0, std::int64_t step = 0);
+  /// Takes the particles (from kcs-prep or a snapshot) at time t after `step` steps; `counters`
+  /// are the running totals saved with the snapshot (see counters()).
+  Solver(const Case &c, ParticleStore<D> particles, double t = 0.0, std::int64_t step = 0,
+         const std::map<std::string, double> &counters = {});
+
+  /// Running totals that a snapshot must carry for a bit-for-bit restart.
+  std::map<std::string, double> counters() const;
+  /// The open boundaries, or nullptr in a scene without them.
+  const OpenBoundary<D> *open_boundary() const { return ob_ ? &*ob_ : nullptr; }
 
   /// Advances one step of at most dt_max; returns the step taken.
   double advance(double dt_max);
@@ -63,7 +75,7 @@ public:
   void refresh();
 
 private:
-  void evaluate(bool first_stage);
+  void evaluate(bool first_stage, double t); // t: the stage's time
   void check_finite() const;
   void step_rk4(double dt);
   void step_symplectic(double dt);
@@ -78,6 +90,7 @@ private:
   ParticleStore<D> ps_;
   std::vector<bool> body_no_slip_;
   RateBounds bounds_;
+  std::optional<OpenBoundary<D>> ob_;
   double t_ = 0, dt_ = 0;
   std::int64_t step_ = 0;
 };

@@ -1,0 +1,862 @@
+#include "post/products.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <optional>
+#include <sstream>
+
+#include "post/field.hpp"
+#include "post/series.hpp"
+#include "post/vtk_io.hpp"
+#include "sph/probes.hpp"
+#include "sph/snapshot.hpp"
+
+namespace post {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+
+const std::vector<std::pair<std::string, bool Products::*>> product_names = {
+    {"particles", &Products::particles}, {"free_surface", &Products::free_surface},
+    {"gauges", &Products::gauges},       {"mean_map", &Products::mean_map},
+    {"slices", &Products::slices},       {"hull_profile", &Products::hull_profile}};
+
+/// The product frame of [post] (see products.hpp).
+struct Frame {
+  int dim = 3;
+  double x_fp = 0, y_c = 0, z_w = 0, lpp = 0;
+  int sx = 1;
+  double xp(double xt) const { return sx * (xt - x_fp); }
+  double xt(double xp_) const { return x_fp + sx * xp_; }
+  std::string text() const {
+    std::ostringstream s;
+    s.precision(10);
+    s << "x_p = " << (sx > 0 ? "" : "-") << "(x - " << x_fp << ")";
+    if (dim == 3)
+      s << ", y_p = y - " << y_c << ", z_p = z - " << z_w;
+    else
+      s << ", z_p = z - " << z_w << " (2D: z is the second coordinate)";
+    s << " [m], tank coordinates x, y, z";
+    if (lpp > 0)
+      s << "; Lpp = " << lpp << " m";
+    return s.str();
+  }
+};
+
+std::string csv_header(const Frame &f, const std::string &what) {
+  return "# " + what + "\n# frame: " + f.text() + "\n";
+}
+
+std::string number_of(const fs::path &snapshot) { // "000012" of snap_000012.h5
+  const std::string s = snapshot.stem().string();
+  return s.substr(s.size() - 6);
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// Runs gnuplot on a script; false when gnuplot is missing or fails.
+bool gnuplot(const fs::path &script) {
+  return std::system(("gnuplot '" + script.string() + "' >/dev/null 2>&1").c_str()) == 0;
+}
+
+/// Removes the staging folder unless released.
+struct Staging {
+  fs::path dir;
+  ~Staging() {
+    std::error_code ec;
+    if (!dir.empty())
+      fs::remove_all(dir, ec);
+  }
+};
+
+/// Accumulates wall time per stage.
+struct Timer {
+  std::map<std::string, double> s;
+  template <class F> void time(const std::string &name, F &&f) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    s[name] += seconds_since(t0);
+  }
+};
+
+struct Ctx {
+  const sph::Case &c;
+  const sph::PostSpec &p;
+  Products what;
+  Frame frame;
+  fs::path stage, tmp;
+  std::function<void(const std::string &)> log;
+  std::vector<fs::path> files; // relative to the post folder
+  Timer timer;
+  bool gnuplot_failed = false;
+
+  fs::path out(const fs::path &rel) {
+    fs::create_directories((stage / rel).parent_path());
+    files.push_back(rel);
+    return stage / rel;
+  }
+  void plot(const fs::path &script, const std::vector<fs::path> &pngs) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const bool ok = gnuplot(script);
+    timer.s["plot " + script.stem().string()] += seconds_since(t0);
+    if (ok) {
+      for (auto &png : pngs)
+        if (fs::exists(stage / png))
+          files.push_back(png);
+    } else if (!gnuplot_failed) {
+      gnuplot_failed = true;
+      if (log)
+        log("warning: gnuplot failed (install gnuplot-nox): PNG plots are not made");
+    }
+  }
+  void say(const std::string &m) {
+    if (log)
+      log(m);
+  }
+};
+
+std::string axis_label(const Frame &f, const std::string &v) {
+  return f.lpp > 0 ? v + "/Lpp" : v + " [m]";
+}
+double nd(const Frame &f) {
+  return f.lpp > 0 ? 1.0 / f.lpp : 1.0;
+}
+
+template <int D> struct Series {
+  Ctx &x;
+  std::vector<GaugePoint> gauges;
+  // products over the series
+  std::vector<std::pair<double, std::string>> pvd_particles, pvd_surface;
+  std::vector<std::vector<std::pair<double, std::string>>> pvd_slices;
+  std::vector<std::vector<std::string>> slice_dat; // per slice, per snapshot: data file
+  std::vector<std::string> slice_png_names;
+  std::vector<double> times;
+  std::vector<std::vector<double>> gauge_z; // per snapshot, per gauge
+  std::ostringstream summary, hull_csv;
+  std::vector<std::array<double, 2>> last_hull; // x_p, z_p
+  double last_hull_time = 0;
+  // mean map lattice (3D): tank origin (x, y), node counts, spacing; sums and counts
+  bool map_ready = false;
+  double s = 0; // grid spacing
+  std::array<double, 2> map_o{};
+  std::array<int, 2> map_n{};
+  std::vector<double> map_sum;
+  std::vector<int> map_count;
+  double map_t0 = 0, map_t1 = 0;
+  int map_snapshots = 0;
+
+  explicit Series(Ctx &ctx) : x(ctx) {}
+
+  // Domain of positions (tank coordinates): the tank if the case has one, else the particles.
+  void check_domain(const SnapshotField<D> &f) {
+    std::array<double, D> lo = f.all_lo(), hi = f.all_hi();
+    if (x.c.tank)
+      for (int d = 0; d < D; ++d) {
+        lo[d] = x.c.tank->min[d];
+        hi[d] = x.c.tank->max[d];
+      }
+    const std::string file = x.c.file.string();
+    if (x.what.gauges) {
+      std::vector<GaugePoint> kept;
+      std::string dropped;
+      for (const GaugePoint &g : gauges) {
+        const double xt = x.frame.xt(g.x), yt = g.y + x.frame.y_c;
+        const bool in = xt >= lo[0] && xt <= hi[0] && (D == 2 || (yt >= lo[1] && yt <= hi[1]));
+        if (!in && g.table2) {
+          dropped += " " + g.name;
+          continue;
+        }
+        kept.push_back(g);
+        if (!in) {
+          std::ostringstream m;
+          m << file << ": post gauge '" << g.name << "' at x_p = " << g.x;
+          if (D == 3)
+            m << ", y_p = " << g.y;
+          m << " (tank x = " << xt;
+          if (D == 3)
+            m << ", y = " << yt;
+          m << ") is outside the domain: tank x in [" << lo[0] << ", " << hi[0] << "]";
+          if (D == 3)
+            m << ", y in [" << lo[1] << ", " << hi[1] << "]";
+          throw PostError(m.str());
+        }
+      }
+      if (!dropped.empty())
+        x.say("warning: Table 2 gauges outside the domain, left out:" + dropped);
+      if (kept.empty())
+        throw PostError(file + ": every wave gauge lies outside the domain");
+      gauges = std::move(kept);
+    }
+    if (x.what.slices)
+      for (std::size_t k = 0; k < x.p.slice_x.size(); ++k) {
+        const double xt = x.frame.xt(x.p.slice_x[k]);
+        if (!(xt >= lo[0] && xt <= hi[0])) {
+          std::ostringstream m;
+          m << file << ": post.slice_x[" << k << "] = " << x.p.slice_x[k] << " (tank x = " << xt
+            << ") is outside the domain: tank x in [" << lo[0] << ", " << hi[0] << "]";
+          throw PostError(m.str());
+        }
+      }
+  }
+
+  /// Lattice index range [i0, i1] of nodes anchored at `anchor` with spacing s covering [lo, hi].
+  static std::pair<long, long> span(double lo, double hi, double anchor, double s) {
+    return {long(std::floor((lo - anchor) / s)), long(std::ceil((hi - anchor) / s))};
+  }
+
+  void snapshot(const fs::path &file, sph::ParticleStore<D> &&raw, const sph::SnapshotMeta &meta,
+                bool first, bool last) {
+    const std::string num = number_of(file);
+    const Frame &fr = x.frame;
+    const int v = D - 1; // vertical
+    s = x.p.grid_spacing > 0 ? x.p.grid_spacing : 0.5 * meta.dx;
+    times.push_back(meta.time);
+    {
+      const SnapshotSummary sm = summarise<D>(raw, meta, file);
+      summary << file.filename().string() << "," << sm.time << "," << sm.step << "," << sm.fluid
+              << "," << sm.ghost << "," << sm.fluid_mass << "," << sm.max_speed << ","
+              << sm.max_density_error << "," << sm.kinetic_energy << "\n";
+    }
+    const auto &ps = raw;
+    const std::string time_text = std::to_string(meta.time);
+    auto info = [&](const std::string &what) {
+      return FileInfo{fr.text(), meta.time,
+                      what + " at t = " + time_text + " s (" + file.filename().string() + ")"};
+    };
+
+    if (x.what.particles)
+      x.timer.time("particles", [&] {
+        PointSet pset;
+        const std::size_t n = ps.size();
+        pset.xyz.resize(3 * n);
+        PointSet::Floats vel{"velocity", 3, std::vector<float>(3 * n)};
+        PointSet::Floats rho{"density", 1, ps.rho}, p{"pressure", 1, ps.p}, m{"mass", 1, ps.mass};
+        const float sx = float(fr.sx), x_fp = float(fr.x_fp), y_c = float(fr.y_c),
+                    z_w = float(fr.z_w);
+        for (std::size_t i = 0; i < n; ++i) {
+          pset.xyz[3 * i] = sx * (ps.pos[0][i] - x_fp);
+          pset.xyz[3 * i + 1] = D == 3 ? ps.pos[1][i] - y_c : ps.pos[1][i] - z_w;
+          pset.xyz[3 * i + 2] = D == 3 ? ps.pos[D - 1][i] - z_w : 0.0f;
+          vel.values[3 * i] = sx * ps.vel[0][i];
+          vel.values[3 * i + 1] = ps.vel[1][i];
+          vel.values[3 * i + 2] = D == 3 ? ps.vel[D - 1][i] : 0.0f;
+        }
+        pset.arrays = {std::move(vel), std::move(rho), std::move(p), std::move(m)};
+        pset.int_arrays = {{"kind", std::vector<std::uint32_t>(ps.kind.begin(), ps.kind.end())},
+                           {"body", std::vector<std::uint32_t>(ps.body.begin(), ps.body.end())},
+                           {"id", ps.id}};
+        const std::string rel = "particles/particles_" + num + ".vtp";
+        write_points_vtp(x.out(rel), pset,
+                         info("particles (kind 0 fluid, 1 ghost, 2 inflow, 3 outflow)"));
+        pvd_particles.emplace_back(meta.time, "particles/particles_" + num + ".vtp");
+      });
+
+    // Interpolation from here on, with mirror images across a symmetry plane y = tank min y.
+    std::optional<double> mirror;
+    if (D == 3 && x.c.tank && x.c.tank->symmetry_min_y)
+      mirror = x.c.tank->min[1];
+    std::optional<SnapshotField<D>> field;
+    x.timer.time("cell grid", [&] { field.emplace(std::move(raw), meta, mirror); });
+    SnapshotField<D> &f = *field;
+    if (first)
+      check_domain(f);
+    const bool in_window = meta.time >= x.p.mean_map_start - 1e-12 &&
+                           (x.p.mean_map_end <= 0 || meta.time <= x.p.mean_map_end + 1e-12);
+    const bool map_now = D == 3 && x.what.mean_map && in_window && f.has_fluid();
+    if ((x.what.free_surface || map_now) && f.has_fluid()) {
+      Grid g;
+      x.timer.time("indicator grid", [&] {
+        // Nodes on the lattice of spacing s anchored at the frame origin, over the fluid's box
+        // padded by 2h + s (and the mean map's extent).
+        const std::array<double, 3> anchor{fr.x_fp, D == 3 ? fr.y_c : fr.z_w, fr.z_w};
+        const double pad = 2.0 * f.h() + s;
+        for (int d = 0; d < D; ++d) {
+          double lo = f.fluid_lo()[d] - pad, hi = f.fluid_hi()[d] + pad;
+          if (map_now && d < 2) {
+            if (!map_ready)
+              setup_map(f);
+            lo = std::min(lo, map_o[d]);
+            hi = std::max(hi, map_o[d] + (map_n[d] - 1) * s);
+          }
+          const auto [i0, i1] = span(lo, hi, anchor[d], s);
+          g.origin[d] = anchor[d] + double(i0) * s;
+          g.n[d] = int(i1 - i0 + 1);
+          g.spacing[d] = s;
+        }
+        const double nodes = double(g.n[0]) * g.n[1] * g.n[2];
+        if (nodes > 2e9)
+          throw PostError(file.string() + ": the indicator grid would have " +
+                          std::to_string(nodes) + " nodes; raise post.grid_spacing");
+        f.indicator_grid(g);
+      });
+      if (x.what.free_surface)
+        x.timer.time("free surface", [&] {
+          const std::string rel = "free_surface/free_surface_" + num + ".vtp";
+          std::array<double, 3> scale{double(fr.sx), 1, 1}, shift{-fr.sx * fr.x_fp, 0, 0};
+          if (D == 3) {
+            shift[1] = -fr.y_c;
+            shift[2] = -fr.z_w;
+          } else {
+            shift[1] = -fr.z_w;
+          }
+          write_contour_vtp(x.out(rel), g, sph::gauge_threshold, scale, shift,
+                            info("free surface: fluid indicator sum_j W V_j = 0.5"));
+          pvd_surface.emplace_back(meta.time, rel);
+        });
+      if constexpr (D == 3)
+        if (map_now)
+          x.timer.time("mean map", [&] { accumulate_map(f, g, meta.time); });
+    }
+
+    if (x.what.gauges)
+      x.timer.time("gauges", [&] {
+        std::vector<double> z(gauges.size());
+#pragma omp parallel for schedule(dynamic, 1)
+        for (long k = 0; k < long(gauges.size()); ++k) {
+          std::array<double, D - 1> hz;
+          hz[0] = fr.xt(gauges[k].x);
+          if (D == 3)
+            hz[1] = gauges[k].y + fr.y_c;
+          z[k] = f.gauge(hz) - fr.z_w;
+        }
+        gauge_z.push_back(std::move(z));
+      });
+
+    if constexpr (D == 3) {
+      if (x.what.slices)
+        x.timer.time("slices", [&] { make_slices(f, num, meta.time, info); });
+      if (x.what.hull_profile)
+        x.timer.time("hull profile", [&] { hull_profile(f, meta.time, last); });
+    }
+    (void)v;
+  }
+
+  void setup_map(const SnapshotField<D> &f) {
+    const Frame &fr = x.frame;
+    double lo[2], hi[2];
+    if (x.p.mean_map_min) {
+      const double a = fr.xt((*x.p.mean_map_min)[0]), b = fr.xt((*x.p.mean_map_max)[0]);
+      lo[0] = std::min(a, b);
+      hi[0] = std::max(a, b);
+      lo[1] = (*x.p.mean_map_min)[1] + fr.y_c;
+      hi[1] = (*x.p.mean_map_max)[1] + fr.y_c;
+    } else {
+      for (int d = 0; d < 2; ++d) {
+        lo[d] = f.fluid_lo()[d];
+        hi[d] = f.fluid_hi()[d];
+      }
+    }
+    const double anchor[2] = {fr.x_fp, fr.y_c};
+    for (int d = 0; d < 2; ++d) {
+      const long i0 = long(std::ceil((lo[d] - anchor[d]) / s - 1e-9));
+      const long i1 = long(std::floor((hi[d] - anchor[d]) / s + 1e-9));
+      if (i1 < i0)
+        throw PostError(x.c.file.string() + ": post.mean_map: the map extent holds no node");
+      map_o[d] = anchor[d] + double(i0) * s;
+      map_n[d] = int(i1 - i0 + 1);
+    }
+    map_sum.assign(std::size_t(map_n[0]) * map_n[1], 0.0);
+    map_count.assign(map_sum.size(), 0);
+    map_ready = true;
+  }
+
+  /// Elevation of each map column from the indicator grid: the highest node where
+  /// F / (1 - G) >= 0.5 (the wall-corrected indicator of SnapshotField::wall_gauge; F itself
+  /// away from solids, G summed only near ghosts), refined linearly with the node above (Eq. 7
+  /// with the grid spacing as the column step). A column that meets a solid (G >= 0.5) above
+  /// the surface is covered (under the hull): no value.
+  void accumulate_map(const SnapshotField<D> &f, const Grid &g, double t) {
+    if (map_snapshots == 0)
+      map_t0 = t;
+    map_t1 = t;
+    ++map_snapshots;
+    const int oi = int(std::lround((map_o[0] - g.origin[0]) / s));
+    const int oj = int(std::lround((map_o[1] - g.origin[1]) / s));
+    const double th = sph::gauge_threshold;
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int j = 0; j < map_n[1]; ++j)
+      for (int i = 0; i < map_n[0]; ++i) {
+        const int gi = i + oi, gj = j + oj;
+        if (gi < 0 || gj < 0 || gi >= g.n[0] || gj >= g.n[1])
+          continue;
+        double above = 0;
+        for (int k = g.n[2] - 1; k >= 0; --k) {
+          const std::array<double, D> pt{g.origin[0] + gi * s, g.origin[1] + gj * s,
+                                         g.origin[2] + k * s};
+          const double fk = g.at(gi, gj, k);
+          const double gk = fk > 0 && f.ghosts_near(pt) ? f.solid_indicator(pt) : 0.0;
+          if (gk >= 0.5)
+            break; // covered by a solid
+          const double vk = fk / (1.0 - gk);
+          if (vk < th) {
+            above = vk;
+          } else {
+            double z = g.origin[2] + k * s;
+            if (k + 1 < g.n[2])
+              z += s * (vk - th) / (vk - above);
+            const std::size_t m = i + std::size_t(map_n[0]) * j;
+            map_sum[m] += z - x.frame.z_w;
+            ++map_count[m];
+            break;
+          }
+        }
+      }
+  }
+
+  template <class Info>
+  void make_slices(const SnapshotField<D> &f, const std::string &num, double t, Info &&info) {
+    const Frame &fr = x.frame;
+    if (pvd_slices.empty()) {
+      pvd_slices.resize(x.p.slice_x.size());
+      slice_dat.resize(x.p.slice_x.size());
+    }
+    const auto [j0, j1] = span(f.fluid_lo()[1], f.fluid_hi()[1], fr.y_c, s);
+    const auto [k0, k1] = span(f.fluid_lo()[2], f.fluid_hi()[2] + 2 * f.h(), fr.z_w, s);
+    const int ny = int(j1 - j0 + 1), nz = int(k1 - k0 + 1);
+    for (std::size_t q = 0; q < x.p.slice_x.size(); ++q) {
+      const double xp = x.p.slice_x[q], xt = fr.xt(xp);
+      Image im;
+      im.n = {1, ny, nz};
+      im.origin = {xp, double(j0) * s, double(k0) * s};
+      im.spacing = {s, s, s};
+      Array vel{"velocity", 3, std::vector<double>(3 * std::size_t(ny) * nz, nan)};
+      Array ind{"indicator", 1, std::vector<double>(std::size_t(ny) * nz, 0.0)};
+#pragma omp parallel for schedule(dynamic, 1)
+      for (int k = 0; k < nz; ++k)
+        for (int j = 0; j < ny; ++j) {
+          const std::array<double, 3> pt{xt, fr.y_c + double(j0 + j) * s,
+                                         fr.z_w + double(k0 + k) * s};
+          std::array<double, 3> u{};
+          double F = 0;
+          const std::size_t m = j + std::size_t(ny) * k;
+          if (f.velocity(pt, u, &F)) {
+            vel.values[3 * m] = fr.sx * u[0];
+            vel.values[3 * m + 1] = u[1];
+            vel.values[3 * m + 2] = u[2];
+          }
+          ind.values[m] = F;
+        }
+      char name[64];
+      std::snprintf(name, sizeof name, "slice_%d", int(q));
+      const std::string rel = std::string("slices/") + name + "_" + num + ".vti";
+      im.arrays = {vel, ind};
+      std::ostringstream what;
+      what << "velocity (MLS, NaN where the fluid indicator < 0.5) on the plane x_p = " << xp
+           << " m";
+      write_image_vti(x.out(rel), im, info(what.str()));
+      pvd_slices[q].emplace_back(t, rel);
+      // Data for the PNG: y_p z_p u v w, one block per y line.
+      const fs::path dat = x.tmp / (std::string(name) + "_" + num + ".dat");
+      std::ofstream o(dat);
+      for (int j = 0; j < ny; ++j) {
+        for (int k = 0; k < nz; ++k) {
+          const std::size_t m = j + std::size_t(ny) * k;
+          o << (j0 + j) * s * nd(fr) << " " << (k0 + k) * s * nd(fr);
+          for (int c = 0; c < 3; ++c)
+            o << " " << vel.values[3 * m + c];
+          o << "\n";
+        }
+        o << "\n";
+      }
+      slice_dat[q].push_back(dat.string());
+      if (q == 0)
+        slice_png_names.push_back(num + ":" + std::to_string(t));
+    }
+  }
+
+  /// The free-surface elevation along the hull's +y side at the still-water level: per x_p
+  /// station (spacing dx), the outermost ghost particle of the hull within dx of the station and
+  /// of the water level
+  /// gives the hull side y_h (+ dx/2, the half spacing of the fill); the wall-corrected gauge
+  /// F / (1 - G) runs on the column dx/2 outside it.
+  void hull_profile(const SnapshotField<D> &f, double t, bool last) {
+    const Frame &fr = x.frame;
+    const double dx = f.dx();
+    double x0 = x.p.hull_x_min.value_or(0.0);
+    double x1 = x.p.hull_x_max ? *x.p.hull_x_max : fr.lpp;
+    if (!(x1 > x0))
+      throw PostError(x.c.file.string() +
+                      ": post.hull_profile needs lpp > 0 or hull_x_max > hull_x_min");
+    const int ns = int(std::floor((x1 - x0) / dx + 1e-9)) + 1;
+    std::vector<double> yh(ns, -std::numeric_limits<double>::max());
+    const auto &ps = f.particles();
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.kind[i] != std::uint8_t(sph::Kind::ghost))
+        continue;
+      if (x.p.hull_body >= 0 && ps.body[i] != x.p.hull_body)
+        continue;
+      if (std::abs(ps.pos[2][i] - fr.z_w) > dx)
+        continue;
+      // The ghost counts for the stations within dx of it.
+      const double u = (fr.xp(ps.pos[0][i]) - x0) / dx;
+      for (long st = long(std::floor(u)); st <= long(std::floor(u)) + 1; ++st)
+        if (st >= 0 && st < ns && std::abs(u - double(st)) <= 1.0)
+          yh[st] = std::max(yh[st], double(ps.pos[1][i]) - fr.y_c);
+    }
+    std::vector<double> z(ns, nan);
+#pragma omp parallel for schedule(dynamic, 4)
+    for (int st = 0; st < ns; ++st) {
+      if (yh[st] < -1e300)
+        continue;
+      const std::array<double, 2> hz{fr.xt(x0 + st * dx), fr.y_c + yh[st] + dx};
+      z[st] = f.wall_gauge(hz) - fr.z_w;
+    }
+    if (last)
+      last_hull.clear();
+    for (int st = 0; st < ns; ++st) {
+      if (std::isnan(z[st]))
+        continue;
+      const double xp = x0 + st * dx;
+      hull_csv << t << "," << xp << "," << xp * nd(fr) << "," << yh[st] + dx << "," << z[st] << ","
+               << z[st] * nd(fr) << "\n";
+      if (last)
+        last_hull.push_back({xp, z[st]});
+    }
+    if (last)
+      last_hull_time = t;
+  }
+
+  void finish() {
+    const Frame &fr = x.frame;
+    {
+      std::ofstream o(x.out("series_summary.csv"));
+      o.precision(9);
+      o << "file,time,step,fluid,ghost,fluid_mass,max_speed,max_density_error,kinetic_energy\n"
+        << summary.str();
+    }
+    if (x.what.particles)
+      write_pvd(x.out("particles.pvd"), pvd_particles);
+    if (x.what.free_surface)
+      write_pvd(x.out("free_surface.pvd"), pvd_surface);
+    if (x.what.gauges)
+      finish_gauges();
+    if constexpr (D == 3) {
+      if (x.what.mean_map)
+        finish_map();
+      if (x.what.slices)
+        finish_slices();
+      if (x.what.hull_profile) {
+        {
+          std::ofstream o(x.out("hull_wave_profile.csv"));
+          o.precision(8);
+          o << csv_header(fr, "wave profile along the hull (+y side): wall-corrected Eq. 7 gauge "
+                              "dx/2 outside the hull's ghost particles at the water level")
+            << "time,x_p,x_over_lpp,y_p,z_p,z_over_lpp\n"
+            << hull_csv.str();
+        }
+        const fs::path dat = x.tmp / "hull.dat", gp = x.tmp / "hull.gp";
+        std::ofstream d(dat);
+        for (auto &[xp, z] : last_hull)
+          d << xp * nd(fr) << " " << z * nd(fr) << "\n";
+        d.close();
+        std::ofstream g(gp);
+        g << "set terminal pngcairo size 1000,400 noenhanced\nset output '"
+          << (x.stage / "hull_wave_profile.png").string() << "'\nset grid\n"
+          << "set xlabel '" << axis_label(fr, "x") << " (from the FP)'\nset ylabel '"
+          << axis_label(fr, "z") << "'\nset title 'wave profile on the hull, t = " << last_hull_time
+          << " s'\nplot '" << dat.string() << "' using 1:2 with lines lw 2 title 'SPH'\n";
+        g.close();
+        x.plot(gp, {"hull_wave_profile.png"});
+      }
+    }
+  }
+
+  void finish_gauges() {
+    const Frame &fr = x.frame;
+    {
+      std::ofstream o(x.out("gauges.csv"));
+      o.precision(8);
+      o << csv_header(fr, "wave gauges, Eq. 7 (sph::wave_gauge: indicator 0.5, points dx/8 "
+                          "apart): z_p of the free surface [m], NaN where dry");
+      o << "# gauge positions (x_p, y_p) [m]:";
+      for (auto &g : gauges)
+        o << " " << g.name << " (" << g.x << (fr.dim == 3 ? ", " + std::to_string(g.y) : "") << ")";
+      o << "\ntime";
+      for (auto &g : gauges)
+        o << "," << g.name;
+      o << "\n";
+      for (std::size_t t = 0; t < times.size(); ++t) {
+        o << times[t];
+        for (double z : gauge_z[t])
+          o << "," << z;
+        o << "\n";
+      }
+    }
+    // One PNG per group: z/Lpp against time (Figs 9, 10).
+    std::map<std::string, std::vector<std::size_t>> groups;
+    for (std::size_t k = 0; k < gauges.size(); ++k)
+      groups[gauges[k].group.empty() ? "gauges" : gauges[k].group].push_back(k);
+    const fs::path dat = x.tmp / "gauges.dat";
+    {
+      std::ofstream d(dat);
+      for (std::size_t t = 0; t < times.size(); ++t) {
+        d << times[t];
+        for (double z : gauge_z[t])
+          d << " " << z * nd(fr);
+        d << "\n";
+      }
+    }
+    const fs::path gp = x.tmp / "gauges.gp";
+    std::ofstream g(gp);
+    g << "set terminal pngcairo size 900,500 noenhanced\nset grid\nset key outside right\n"
+      << "set xlabel 't [s]'\nset ylabel '" << axis_label(fr, "wave height z") << "'\n";
+    std::vector<fs::path> pngs;
+    for (auto &[name, ks] : groups) {
+      const fs::path png = "gauges_" + name + ".png";
+      pngs.push_back(png);
+      g << "set output '" << (x.stage / png).string() << "'\nset title 'wave gauges " << name
+        << "'\nplot ";
+      for (std::size_t i = 0; i < ks.size(); ++i)
+        g << (i ? ", " : "") << "'" << dat.string() << "' using 1:" << ks[i] + 2
+          << " with lines lw 2 title '" << gauges[ks[i]].name << "'";
+      g << "\n";
+    }
+    g.close();
+    x.plot(gp, pngs);
+  }
+
+  void finish_map() {
+    const Frame &fr = x.frame;
+    if (map_snapshots == 0)
+      throw PostError(x.c.file.string() + ": post.mean_map: no snapshot with fluid in the time "
+                                          "window [mean_map_start, mean_map_end]");
+    // Product frame: x_p increases along the image's first axis (reversed if x_direction -x).
+    Image im;
+    im.n = {map_n[0], map_n[1], 1};
+    const double xa = fr.xp(map_o[0]), xb = fr.xp(map_o[0] + (map_n[0] - 1) * s);
+    im.origin = {std::min(xa, xb), map_o[1] - fr.y_c, 0.0};
+    im.spacing = {s, s, s};
+    Array mean{"mean_wave_height", 1, std::vector<double>(map_sum.size(), nan)};
+    Array wet{"wet_fraction", 1, std::vector<double>(map_sum.size(), 0.0)};
+    for (int j = 0; j < map_n[1]; ++j)
+      for (int i = 0; i < map_n[0]; ++i) {
+        const std::size_t src = i + std::size_t(map_n[0]) * j;
+        const int io = fr.sx > 0 ? i : map_n[0] - 1 - i;
+        const std::size_t dst = io + std::size_t(map_n[0]) * j;
+        if (map_count[src] > 0)
+          mean.values[dst] = map_sum[src] / map_count[src];
+        wet.values[dst] = double(map_count[src]) / map_snapshots;
+      }
+    std::ostringstream what;
+    what << "mean wave height z_p [m] over " << map_snapshots << " snapshots, t in [" << map_t0
+         << ", " << map_t1 << "] s (Eq. 7 on the indicator grid); wet_fraction: share of them "
+         << "with water in the column";
+    im.arrays = {mean, wet};
+    write_image_vti(x.out("mean_wave_height.vti"), im, FileInfo{fr.text(), map_t1, what.str()});
+    const fs::path dat = x.tmp / "map.dat", gp = x.tmp / "map.gp";
+    {
+      // At most about 300 points per axis in the plot (the .vti keeps every node).
+      const int si = (map_n[0] + 299) / 300, sj = (map_n[1] + 299) / 300;
+      std::ofstream d(dat);
+      for (int i = 0; i < map_n[0]; i += si) {
+        for (int j = 0; j < map_n[1]; j += sj) {
+          const double v = mean.values[i + std::size_t(map_n[0]) * j];
+          d << (im.origin[0] + i * s) * nd(fr) << " " << (im.origin[1] + j * s) * nd(fr) << " "
+            << v * nd(fr) << "\n";
+        }
+        d << "\n";
+      }
+    }
+    std::ofstream g(gp);
+    // Contour lines to a table first, then the map as an image under them (much faster than
+    // pm3d on a fine map).
+    g << "set contour base\nset cntrparam levels 12\nunset surface\nset table '"
+      << (x.tmp / "map_contours.dat").string() << "'\nsplot '" << dat.string()
+      << "' using 1:2:3 with lines notitle\nunset table\n"
+      << "set terminal pngcairo size 1100,550 noenhanced\nset output '"
+      << (x.stage / "mean_wave_height.png").string() << "'\n"
+      << "set size ratio -1\nset autoscale xfix\nset autoscale yfix\n"
+      << "set palette rgb 33,13,10\n"
+      << "set xlabel '" << axis_label(fr, "x") << "'\nset ylabel '" << axis_label(fr, "y")
+      << "'\nset cblabel '" << axis_label(fr, "mean wave height") << "'\nset title 'mean wave "
+      << "height, t in [" << map_t0 << ", " << map_t1 << "] s'\n"
+      << "plot '" << dat.string() << "' using 1:2:3 with image notitle, '"
+      << (x.tmp / "map_contours.dat").string() << "' using 1:2 with lines lc rgb 'black' notitle\n";
+    g.close();
+    x.plot(gp, {"mean_wave_height.png"});
+  }
+
+  void finish_slices() {
+    const Frame &fr = x.frame;
+    for (std::size_t q = 0; q < pvd_slices.size(); ++q) {
+      write_pvd(x.out("slice_" + std::to_string(q) + ".pvd"), pvd_slices[q]);
+      const fs::path gp = x.tmp / ("slice_" + std::to_string(q) + ".gp");
+      std::ofstream g(gp);
+      g << "set terminal pngcairo size 1500,450 noenhanced\nset size ratio -1\n"
+        << "set autoscale xfix\nset autoscale yfix\n"
+        << "set palette rgb 33,13,10\nset xlabel '" << axis_label(fr, "y") << "'\nset ylabel '"
+        << axis_label(fr, "z") << "'\n";
+      std::vector<fs::path> pngs;
+      for (std::size_t k = 0; k < slice_dat[q].size(); ++k) {
+        const std::string &nt = slice_png_names[k];
+        const std::string num = nt.substr(0, nt.find(':')), t = nt.substr(nt.find(':') + 1);
+        const fs::path png = "slices/slice_" + std::to_string(q) + "_" + num + ".png";
+        fs::create_directories((x.stage / png).parent_path());
+        pngs.push_back(png);
+        g << "set output '" << (x.stage / png).string() << "'\nset multiplot layout 1,3 title "
+          << "'velocity on x_p = " << x.p.slice_x[q] << " m, t = " << t << " s'\n";
+        const char *comp[3] = {"u", "v", "w"};
+        for (int c = 0; c < 3; ++c)
+          g << "set title '" << comp[c] << " [m/s]'\nplot '" << slice_dat[q][k]
+            << "' using 1:2:" << 3 + c << " with image notitle\n";
+        g << "unset multiplot\n";
+      }
+      g.close();
+      x.plot(gp, pngs);
+    }
+  }
+};
+
+template <int D> void run_series(Ctx &x, const std::vector<fs::path> &files, std::size_t &count) {
+  Series<D> series(x);
+  series.gauges = gauge_list(x.p);
+  for (std::size_t k = 0; k < files.size(); ++k) {
+    sph::ParticleStore<D> ps;
+    sph::SnapshotMeta meta;
+    x.timer.time("read", [&] { SnapshotField<D>::read(files[k], ps, meta); });
+    series.snapshot(files[k], std::move(ps), meta, k == 0, k + 1 == files.size());
+    ++count;
+    x.say("  " + files[k].filename().string() + " done");
+  }
+  x.timer.time("series files", [&] { series.finish(); });
+}
+
+} // namespace
+
+Products products_from_case(const sph::PostSpec &p) {
+  Products w;
+  w.particles = p.particles;
+  w.free_surface = p.free_surface;
+  w.gauges = p.gauges;
+  w.mean_map = p.mean_map;
+  w.slices = p.slices;
+  w.hull_profile = p.hull_profile;
+  return w;
+}
+
+Products parse_products(const std::string &list) {
+  Products w;
+  std::stringstream ss(list);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (item.empty())
+      continue;
+    if (item == "all") {
+      for (auto &[n, m] : product_names)
+        w.*m = true;
+      continue;
+    }
+    if (item == "none")
+      continue;
+    bool found = false;
+    for (auto &[n, m] : product_names)
+      if (n == item) {
+        w.*m = found = true;
+      }
+    if (!found) {
+      std::string names;
+      for (auto &[n, m] : product_names)
+        names += " " + n;
+      throw PostError("unknown product '" + item + "' (products:" + names + ", all, none)");
+    }
+  }
+  return w;
+}
+
+std::vector<GaugePoint> kcs_table2() {
+  // Xu, Sun et al. (2024), Table 2: x from the FP towards the stern, y from the centreplane [m].
+  static const double xs[5] = {0.000, 0.304, 0.850, 1.518, 2.732};
+  static const double ys[5][3] = {{0.188, 0.607, 0.996},
+                                  {0.304, 0.716, 1.105},
+                                  {0.437, 0.826, 1.214},
+                                  {0.467, 0.871, 1.275},
+                                  {0.467, 0.871, 1.275}};
+  std::vector<GaugePoint> g;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 3; ++j) {
+      char group[32];
+      std::snprintf(group, sizeof group, "x%.3f", xs[i]);
+      g.push_back({"WG" + std::to_string(3 * i + j + 1), group, xs[i], ys[i][j], true});
+    }
+  return g;
+}
+
+std::vector<GaugePoint> gauge_list(const sph::PostSpec &p) {
+  std::vector<GaugePoint> g;
+  if (p.kcs_table2)
+    g = kcs_table2();
+  for (const auto &s : p.gauges_list)
+    g.push_back({s.name, s.group, s.position[0], s.position[1]});
+  return g;
+}
+
+PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::path &post_dir,
+                         const Products &what,
+                         const std::function<void(const std::string &)> &log) {
+  const auto files = list_snapshots(run_dir);
+  if (files.empty())
+    throw PostError(run_dir.string() + ": no snapshot (snap_NNNNNN.h5) in this folder: an empty "
+                                       "series (run sph-run first)");
+  const sph::PostSpec &p = c.post;
+  if (what.gauges && gauge_list(p).empty())
+    throw PostError(c.file.string() + ": gauges asked for, but [post] has no gauge: set "
+                                      "kcs_table2 = true or add [[post.gauge]] entries");
+  if (what.slices && p.slice_x.empty())
+    throw PostError(c.file.string() + ": slices asked for, but post.slice_x is empty");
+  // Every file is checked before anything is written: a missing, truncated or foreign file
+  // stops the run here, naming it.
+  for (const auto &f : files) {
+    const sph::SnapshotMeta m = sph::read_snapshot_meta(f);
+    if (m.dimension != c.dimension)
+      throw PostError(f.string() + ": a " + std::to_string(m.dimension) + "D snapshot, but " +
+                      c.file.string() + " is a " + std::to_string(c.dimension) + "D case");
+  }
+  if (c.dimension == 2 && (what.mean_map || what.slices || what.hull_profile))
+    throw PostError(c.file.string() +
+                    ": mean_map, slices and hull_profile are made for 3D scenes only");
+
+  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false};
+  x.frame.dim = c.dimension;
+  x.frame.x_fp = p.x_fp;
+  x.frame.sx = p.x_direction;
+  x.frame.y_c = p.y_centreplane;
+  x.frame.z_w = p.water_level;
+  x.frame.lpp = p.lpp;
+  fs::create_directories(post_dir);
+  Staging staging{post_dir / (".staging-" + std::to_string(::getpid()))};
+  fs::remove_all(staging.dir);
+  x.stage = staging.dir;
+  x.tmp = staging.dir / ".work";
+  fs::create_directories(x.tmp);
+
+  PostReport rep;
+  if (c.dimension == 2)
+    run_series<2>(x, files, rep.snapshots);
+  else
+    run_series<3>(x, files, rep.snapshots);
+
+  // All complete: move into place (each rename replaces one file atomically).
+  for (const fs::path &rel : x.files) {
+    fs::create_directories((post_dir / rel).parent_path());
+    fs::rename(x.stage / rel, post_dir / rel);
+  }
+  rep.files = x.files;
+  for (auto &[k, v] : x.timer.s)
+    rep.seconds.emplace_back(k, v);
+  return rep;
+}
+
+} // namespace post

@@ -1,0 +1,82 @@
+// Open boundaries of the uniform-flow tank (paper Section 2.3), flow along +x.
+//
+//   inflow zone  [x_in0, x_in1]:  particles move at the prescribed stream velocity U(t) (ramped
+//                 from rest), carry the hydrostatic pressure and the EOS density, and have frozen
+//                 rates; one that crosses x_in1 becomes fluid at once. A new layer is placed one
+//                 spacing upstream of the upstream-most one as soon as that has left its site at
+//                 x_in0 + dx/2 (so the buffer is never thinner than the zone: the fluid behind
+//                 it always has a full kernel support), below the still-water level.
+//   outflow zone [x_out0, x_out1]: fluid that crosses x_out0 becomes an outflow particle and keeps
+//                 the velocity it entered with, with the density of the still-water hydrostatic
+//                 pressure at its depth (a pressure outlet); rates frozen (but for the ramp's
+//                 uniform acceleration dU/dt, which every moving particle gets while U ramps up);
+//                 it is removed once it passes x_out1.
+//   elsewhere:   a fluid-like particle outside the tank (a splash over a side wall, through the
+//                 floor or out of the inflow's upstream face) is removed and counted.
+//
+// The store keeps enough capacity for the run (the pool), so particles come and go without
+// reallocating. All bookkeeping is serial and in index order, so runs are deterministic; the
+// running totals go into the snapshots (SnapshotMeta::counters) so that a restart continues
+// bit for bit.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "sph/case.hpp"
+#include "sph/particles.hpp"
+
+namespace sph {
+
+/// Running totals of the open boundaries [kg] and particle counts.
+struct OpenBoundaryTotals {
+  double mass_in = 0;      // inflow -> fluid (through x_in1)
+  double mass_out = 0;     // fluid -> outflow (through x_out0)
+  double mass_removed = 0; // outflow particles leaving at x_out1
+  double mass_lost = 0;    // fluid-like particles leaving through any other face
+  std::uint64_t spawned = 0, removed = 0, lost = 0;
+};
+
+template <int D> class OpenBoundary {
+public:
+  /// `counters` restores the running totals of a resumed run (empty for a fresh start).
+  OpenBoundary(const Case &c, const ParticleStore<D> &ps,
+               const std::map<std::string, double> &counters);
+
+  /// The prescribed stream velocity: U (1 - cos(pi t / T)) / 2 for t < T, then U.
+  double stream_velocity(double t) const;
+  /// Its time derivative dU/dt (0 after the ramp).
+  double stream_acceleration(double t) const;
+
+  /// Brings the particles to time t (after a step): buffer velocities, conversions between
+  /// kinds, new inflow layers, removals. Idempotent for a repeated t. Returns true if particles
+  /// were added or removed (the caller resizes the work fields).
+  bool apply(ParticleStore<D> &ps, double t);
+
+  const OpenBoundaryTotals &totals() const { return tot_; }
+  /// Totals and state for the snapshot (restored by the constructor).
+  std::map<std::string, double> counters() const;
+
+  double inflow_end() const { return x_in1_; }
+  double outflow_start() const { return x_out0_; }
+
+private:
+  struct Site {
+    std::array<Real, D - 1> transverse; // y (3D) and z, or z (2D)
+    Real rho, p, mass;
+  };
+  double U_, ramp_, dx_;
+  double x_in0_, x_in1_, x_out0_, x_out1_;
+  double rho0_ = 0, rho0_g_ = 0, inv_c02_ = 0, level_ = 0; // hydrostatic state of the buffers
+  std::array<double, D> lo_, hi_; // outside this box a particle has left the tank
+  std::vector<Site> layer_;       // the sites of one inflow layer
+  double t_applied_ = -1;
+  std::uint32_t next_id_ = 0;
+  OpenBoundaryTotals tot_;
+  std::vector<std::uint8_t> keep_; // scratch, kept between steps
+};
+
+} // namespace sph

@@ -1,0 +1,205 @@
+#include "sph/open_boundary.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace sph {
+
+namespace {
+constexpr std::uint8_t k_fluid = static_cast<std::uint8_t>(Kind::fluid);
+constexpr std::uint8_t k_inflow = static_cast<std::uint8_t>(Kind::inflow);
+constexpr std::uint8_t k_outflow = static_cast<std::uint8_t>(Kind::outflow);
+
+double counter(const std::map<std::string, double> &m, const char *key, double fallback) {
+  const auto it = m.find(key);
+  return it == m.end() ? fallback : it->second;
+}
+} // namespace
+
+template <int D>
+OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
+                              const std::map<std::string, double> &counters)
+    : U_(c.open_boundary->velocity), ramp_(c.open_boundary->ramp_time), dx_(c.dx) {
+  const OpenBoundarySpec &ob = *c.open_boundary;
+  const TankSpec &tank = *c.tank;
+  x_in0_ = tank.min[0];
+  x_in1_ = x_in0_ + ob.inflow_length;
+  x_out1_ = tank.max[0];
+  x_out0_ = x_out1_ - ob.outflow_length;
+
+  // Outside the tank and its walls a particle has left the domain. Upwards there is no limit
+  // (gravity brings a splash back); upstream, one spacing beyond the inflow face.
+  const double h = c.h_over_dx * c.dx;
+  const double wall = std::ceil(2 * h / c.dx - 1e-9) * c.dx;
+  for (int d = 0; d < D; ++d) {
+    lo_[d] = tank.min[d] - wall;
+    hi_[d] = d == D - 1 ? std::numeric_limits<double>::infinity() : tank.max[d] + wall;
+  }
+  lo_[0] = x_in0_ - dx_;
+  hi_[0] = std::numeric_limits<double>::infinity(); // the outflow removes at x_out1
+  if (D == 3 && tank.symmetry_min_y)
+    lo_[1] = tank.min[1] - 0.5 * c.dx; // the mirror keeps particles on their side
+
+  // The sites of one inflow layer: the transverse positions of the upstream-most inflow layer
+  // (the lattice of kcs-prep, or a copy of it after a restart), below the still-water level.
+  double x_up = std::numeric_limits<double>::infinity();
+  std::uint32_t max_id = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    max_id = std::max(max_id, ps.id[i]);
+    if (ps.kind[i] == k_inflow)
+      x_up = std::min(x_up, double(ps.pos[0][i]));
+  }
+  if (!std::isfinite(x_up))
+    throw CaseError(c.file.string() +
+                    ": open_boundary: the particles have no inflow buffer particle (were they "
+                    "made by kcs-prep from this case?)");
+  const double g = std::sqrt(c.gravity[0] * c.gravity[0] + c.gravity[1] * c.gravity[1] +
+                             c.gravity[2] * c.gravity[2]);
+  const double c0 = sound_speed(c);
+  rho0_ = c.density;
+  rho0_g_ = c.density * g;
+  inv_c02_ = 1.0 / (c0 * c0);
+  level_ = ob.water_level;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind[i] != k_inflow || ps.pos[0][i] > x_up + 0.25 * dx_)
+      continue;
+    const double z = ps.pos[D - 1][i];
+    if (z >= ob.water_level)
+      continue;
+    Site s;
+    for (int d = 1; d < D; ++d)
+      s.transverse[d - 1] = ps.pos[d][i];
+    const double p = c.density * g * (ob.water_level - z);
+    s.p = Real(p);
+    s.rho = Real(c.density + p / (c0 * c0));
+    s.mass = Real(double(s.rho) * std::pow(c.dx, D));
+    layer_.push_back(s);
+  }
+  // Store order differs between a fresh and a resumed run; the layer's order must not.
+  std::sort(layer_.begin(), layer_.end(),
+            [](const Site &a, const Site &b) { return a.transverse < b.transverse; });
+
+  next_id_ = static_cast<std::uint32_t>(counter(counters, "next_id", double(max_id) + 1));
+  t_applied_ = counter(counters, "t_applied", -1);
+  tot_.mass_in = counter(counters, "mass_in", 0);
+  tot_.mass_out = counter(counters, "mass_out", 0);
+  tot_.mass_removed = counter(counters, "mass_removed", 0);
+  tot_.mass_lost = counter(counters, "mass_lost", 0);
+  tot_.spawned = static_cast<std::uint64_t>(counter(counters, "spawned", 0));
+  tot_.removed = static_cast<std::uint64_t>(counter(counters, "removed", 0));
+  tot_.lost = static_cast<std::uint64_t>(counter(counters, "lost", 0));
+}
+
+template <int D> double OpenBoundary<D>::stream_velocity(double t) const {
+  if (ramp_ <= 0 || t >= ramp_)
+    return U_;
+  if (t <= 0)
+    return 0;
+  return 0.5 * U_ * (1 - std::cos(std::numbers::pi * t / ramp_));
+}
+
+template <int D> double OpenBoundary<D>::stream_acceleration(double t) const {
+  if (ramp_ <= 0 || t >= ramp_ || t <= 0)
+    return 0;
+  return 0.5 * U_ * std::numbers::pi / ramp_ * std::sin(std::numbers::pi * t / ramp_);
+}
+
+template <int D> std::map<std::string, double> OpenBoundary<D>::counters() const {
+  return {{"next_id", double(next_id_)},       {"t_applied", t_applied_},
+          {"mass_in", tot_.mass_in},           {"mass_out", tot_.mass_out},
+          {"mass_removed", tot_.mass_removed}, {"mass_lost", tot_.mass_lost},
+          {"spawned", double(tot_.spawned)},   {"removed", double(tot_.removed)},
+          {"lost", double(tot_.lost)}};
+}
+
+template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
+  const Real u_stream = Real(stream_velocity(t));
+  t_applied_ = t;
+  const std::size_t n = ps.size();
+  keep_.assign(n, 1);
+  bool removed = false;
+  double x_up = std::numeric_limits<double>::infinity();
+  auto outside = [&](std::size_t i) {
+    bool out = false, finite = true;
+    for (int d = 0; d < D; ++d) {
+      finite = finite && std::isfinite(ps.pos[d][i]);
+      out = out || ps.pos[d][i] < lo_[d] || ps.pos[d][i] > hi_[d];
+    }
+    return out && finite; // a non-finite particle is left for the blow-up check to report
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    std::uint8_t &k = ps.kind[i];
+    if (k == static_cast<std::uint8_t>(Kind::ghost))
+      continue;
+    if (outside(i)) {
+      keep_[i] = 0;
+      removed = true;
+      tot_.mass_lost += ps.mass[i];
+      ++tot_.lost;
+      continue;
+    }
+    const double x = ps.pos[0][i];
+    if (k == k_inflow) {
+      if (x >= x_in1_) { // crossed into the computational region: fluid at once
+        k = k_fluid;
+        tot_.mass_in += ps.mass[i];
+      } else {
+        ps.vel[0][i] = u_stream;
+        for (int d = 1; d < D; ++d)
+          ps.vel[d][i] = 0;
+        x_up = std::min(x_up, x);
+      }
+    } else if (k == k_fluid) {
+      if (x >= x_out0_) {
+        k = k_outflow;
+        tot_.mass_out += ps.mass[i];
+        // A pressure outlet: the density (frozen from here on) is that of the still-water
+        // hydrostatic pressure at the particle's depth, which pins the level at the outlet.
+        // Keeping the entry density instead leaves the level free to drift (measured: the tank's
+        // mass drifted by -0.7 % in 2D and +2.9 % in 3D over five flow-through times).
+        const double p = std::max(0.0, rho0_g_ * (level_ - double(ps.pos[D - 1][i])));
+        ps.rho[i] = Real(rho0_ + p * inv_c02_);
+      }
+    } else if (k == k_outflow) {
+      if (x >= x_out1_) {
+        keep_[i] = 0;
+        removed = true;
+        tot_.mass_removed += ps.mass[i];
+        ++tot_.removed;
+      }
+    }
+  }
+  if (removed)
+    ps.compact(keep_);
+
+  // New layers one spacing upstream of the upstream-most one, as soon as that one has moved
+  // off its site at x_in0 + dx/2: the new layer starts up to half a spacing upstream of the
+  // face, so that the buffer always spans the whole zone (a full kernel support for the
+  // fluid downstream of it), never a spacing less.
+  bool added = false;
+  if (!std::isfinite(x_up))
+    x_up = x_in0_ + 1.5 * dx_; // no inflow particle left: restart the buffer at its face
+  while (x_up - dx_ > x_in0_ - 0.5 * dx_ * (1 - 1e-6)) {
+    const Real x_new = Real(x_up - dx_);
+    for (const Site &s : layer_) {
+      std::array<Real, D> xs;
+      xs[0] = x_new;
+      for (int d = 1; d < D; ++d)
+        xs[d] = s.transverse[d - 1];
+      const std::size_t i = ps.add(xs, Kind::inflow, s.rho, s.p, s.mass);
+      ps.id[i] = next_id_++;
+      ps.vel[0][i] = u_stream;
+      ++tot_.spawned;
+    }
+    added = added || !layer_.empty();
+    x_up -= dx_;
+  }
+  return removed || added;
+}
+
+template class OpenBoundary<2>;
+template class OpenBoundary<3>;
+
+} // namespace sph

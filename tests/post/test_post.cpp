@@ -1,0 +1,578 @@
+// sph-post's products on particle fields with a known answer (issue 4): particles fill
+// z <= eta(x) = A cos(k x) at spacing dx, in columns whose top particle lies dx/2 below eta (so
+// that each column's volume ends at eta); gauges, the iso-surface, the mean map and the hull
+// profile must recover eta within dx/4; a linear velocity field must come back from the slices
+// to round-off. Every VTK file is read back with VTK's readers (post::read_vtk).
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+
+#include "post/field.hpp"
+#include "post/products.hpp"
+#include "post/vtk_io.hpp"
+#include "sph/case.hpp"
+#include "sph/snapshot.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using sph::Real;
+
+constexpr double dx = 0.02, A = 0.04, Lx = 0.8, Ly = 0.3, H = 0.2;
+const double k_wave = 2 * std::numbers::pi / Lx;
+double eta(double x, double c = 1.0) {
+  return c * A * std::cos(k_wave * x);
+}
+// A linear velocity field (3D).
+std::array<double, 3> u_lin(double x, double y, double z) {
+  return {0.1 + 0.5 * x - 0.2 * y + 0.3 * z, -0.05 + 0.4 * x + 0.1 * z, 0.2 - 0.3 * y + 0.6 * z};
+}
+
+class PostTest : public ::testing::Test {
+protected:
+  void SetUp() override {
+    const auto *info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ =
+        fs::temp_directory_path() / ("sph_post_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_ / "run");
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  /// Fluid filling z <= c eta(x) over [0, Lx] x [0, Ly] x [-H, .]; `wall`: a ghost block
+  /// (5 layers) at y < 0 from z = -H to z = 0.1 (a vertical hull side at y = 0).
+  template <int D> sph::ParticleStore<D> wavy(double c, bool wall = false) {
+    return fill<D>(c, wall, false);
+  }
+  /// `regular`: the plain lattice z = -H + (j + 1/2) dx, every site with z <= eta kept (each
+  /// column's volume then ends within dx/2 of eta).
+  template <int D> sph::ParticleStore<D> fill(double c, bool wall, bool regular) {
+    sph::ParticleStore<D> ps;
+    const Real rho = 1000, m = Real(rho * std::pow(dx, D));
+    const int nx = int(std::lround(Lx / dx)), ny = D == 3 ? int(std::lround(Ly / dx)) : 1;
+    for (int i = 0; i < nx; ++i)
+      for (int j = 0; j < ny; ++j) {
+        const double x = (i + 0.5) * dx, y = (j + 0.5) * dx, top = eta(x, c);
+        std::vector<double> zs;
+        if (regular)
+          for (double z = -H + 0.5 * dx; z <= top; z += dx)
+            zs.push_back(z);
+        else
+          for (double z = top - 0.5 * dx; z > -H; z -= dx)
+            zs.push_back(z);
+        for (double z : zs) {
+          std::array<Real, D> p;
+          p[0] = Real(x);
+          if (D == 3)
+            p[1] = Real(y);
+          p[D - 1] = Real(z);
+          const std::size_t n = ps.add(p, sph::Kind::fluid, rho, 0, m);
+          if (D == 3) {
+            const auto u = u_lin(p[0], p[1], p[2]);
+            for (int d = 0; d < 3; ++d)
+              ps.vel[d][n] = Real(u[d]);
+          }
+        }
+      }
+    if (wall && D == 3)
+      for (int i = 0; i < nx; ++i)
+        for (int j = 0; j < 5; ++j)
+          for (double z = -H + 0.5 * dx; z < 0.1; z += dx) {
+            std::array<Real, D> p;
+            p[0] = Real((i + 0.5) * dx);
+            p[1] = Real(-(j + 0.5) * dx);
+            p[D - 1] = Real(z);
+            ps.add(p, sph::Kind::ghost, rho, 0, m, 1);
+          }
+    return ps;
+  }
+
+  template <int D> void write(int n, double t, const sph::ParticleStore<D> &ps) {
+    sph::SnapshotMeta meta;
+    meta.time = t;
+    meta.step = n;
+    meta.dx = dx;
+    meta.h = 2 * dx;
+    meta.c0 = 20;
+    meta.rho0 = 1000;
+    meta.case_name = "wavy";
+    char name[32];
+    std::snprintf(name, sizeof name, "snap_%06d.h5", n);
+    sph::write_snapshot(dir_ / "run" / name, ps, meta);
+  }
+
+  sph::Case make_case(int D, const std::string &post) {
+    std::ostringstream s;
+    s << "[scene]\nname = 'wavy'\ndimension = " << D << "\n[geometry]\ndx = " << dx << "\n"
+      << "[[geometry.fluid]]\nmin = " << (D == 3 ? "[0, 0, -0.2]" : "[0, -0.2]")
+      << "\nmax = " << (D == 3 ? "[0.8, 0.3, 0]" : "[0.8, 0]") << "\n[numerics]\nt_end = 1\n"
+      << "[post]\n"
+      << post;
+    return sph::parse_case(s.str(), dir_ / "case.toml");
+  }
+
+  post::PostReport run(const sph::Case &c, const std::string &products) {
+    return post::make_products(c, dir_ / "run", dir_ / "post", post::parse_products(products));
+  }
+
+  /// Rows of a CSV (lines starting with '#' skipped), first row the header.
+  std::vector<std::vector<std::string>> csv(const fs::path &f) {
+    std::ifstream in(f);
+    std::vector<std::vector<std::string>> rows;
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#')
+        continue;
+      std::vector<std::string> r;
+      std::stringstream ss(line);
+      std::string cell;
+      while (std::getline(ss, cell, ','))
+        r.push_back(cell);
+      rows.push_back(r);
+    }
+    return rows;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(PostTest, GaugesRecoverTheElevation3D) {
+  write<3>(0, 0.0, wavy<3>(1.0));
+  write<3>(1, 0.5, wavy<3>(-0.5));
+  std::string post = "gauges = true\n";
+  const double xs[] = {0.2, 0.3, 0.4, 0.5, 0.6}; // x_p, 2h and more from the block's ends
+  for (int g = 0; g < 5; ++g)
+    post += "[[post.gauge]]\nname = 'G" + std::to_string(g) + "'\nposition = [" +
+            std::to_string(xs[g]) + ", 0.15]\n";
+  run(make_case(3, post), "gauges");
+  const auto rows = csv(dir_ / "post" / "gauges.csv");
+  ASSERT_EQ(rows.size(), 3u);
+  ASSERT_EQ(rows[0][1], "G0");
+  const double c[2] = {1.0, -0.5};
+  double worst = 0;
+  for (int t = 0; t < 2; ++t)
+    for (int g = 0; g < 5; ++g)
+      worst = std::max(worst, std::abs(std::stod(rows[t + 1][g + 1]) - eta(xs[g], c[t])));
+  std::printf("3D gauges: largest |z - eta| = %.3g dx\n", worst / dx);
+  for (int t = 0; t < 2; ++t)
+    for (int g = 0; g < 5; ++g)
+      EXPECT_NEAR(std::stod(rows[t + 1][g + 1]), eta(xs[g], c[t]), dx / 4)
+          << "gauge " << g << " at t index " << t;
+}
+
+TEST_F(PostTest, RegularLatticeGaugesAndIsoSurface3D) {
+  write<3>(0, 0.0, fill<3>(1.0, false, true));
+  std::string post = "gauges = true\nfree_surface = true\n";
+  for (int g = 0; g < 21; ++g)
+    post += "[[post.gauge]]\nname = 'G" + std::to_string(g) + "'\nposition = [" +
+            std::to_string(0.2 + 0.02 * g) + ", 0.15]\n";
+  run(make_case(3, post), "gauges,free_surface");
+  const auto rows = csv(dir_ / "post" / "gauges.csv");
+  double worst = 0;
+  for (int g = 0; g < 21; ++g)
+    worst = std::max(worst, std::abs(std::stod(rows[1][g + 1]) - eta(0.2 + 0.02 * g)));
+  const post::VtkContent v = post::read_vtk(dir_ / "post/free_surface/free_surface_000000.vtp");
+  double worst_iso = 0;
+  for (const auto &p : v.coords)
+    if (p[0] > 0.1 && p[0] < 0.7 && p[1] > 0.1 && p[1] < 0.2 && p[2] > -H / 2)
+      worst_iso = std::max(worst_iso, std::abs(p[2] - eta(p[0])));
+  std::printf("regular lattice: gauges %.3g dx, iso-surface %.3g dx\n", worst / dx, worst_iso / dx);
+  EXPECT_LT(worst, dx / 4);
+  EXPECT_LT(worst_iso, dx / 4);
+}
+
+TEST_F(PostTest, GaugesAndContourIn2D) {
+  write<2>(0, 0.0, wavy<2>(1.0));
+  std::string post = "gauges = true\nfree_surface = true\n";
+  for (int g = 0; g < 5; ++g)
+    post += "[[post.gauge]]\nname = 'G" + std::to_string(g) + "'\nposition = [" +
+            std::to_string(0.2 + 0.1 * g) + "]\n";
+  run(make_case(2, post), "gauges,free_surface");
+  const auto rows = csv(dir_ / "post" / "gauges.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  for (int g = 0; g < 5; ++g)
+    EXPECT_NEAR(std::stod(rows[1][g + 1]), eta(0.2 + 0.1 * g), dx / 4);
+  // The contour line: a polyline (x, z, 0); its points away from the ends follow eta.
+  const post::VtkContent v = post::read_vtk(dir_ / "post/free_surface/free_surface_000000.vtp");
+  ASSERT_GT(v.points, 50u);
+  EXPECT_GT(v.cells, 0u);
+  EXPECT_NE(v.strings.at("frame").find("x_p"), std::string::npos);
+  int checked = 0;
+  double worst = 0, worst_gauge = 0;
+  for (int g = 0; g < 5; ++g)
+    worst_gauge = std::max(worst_gauge, std::abs(std::stod(rows[1][g + 1]) - eta(0.2 + 0.1 * g)));
+  for (const auto &p : v.coords) {
+    EXPECT_EQ(p[2], 0.0);
+    if (p[0] > 0.1 && p[0] < 0.7 && p[1] > -H / 2) {
+      EXPECT_NEAR(p[1], eta(p[0]), dx / 4) << "at x = " << p[0];
+      worst = std::max(worst, std::abs(p[1] - eta(p[0])));
+      ++checked;
+    }
+  }
+  std::printf("2D gauges: largest |z - eta| = %.3g dx; contour (%d points): %.3g dx\n",
+              worst_gauge / dx, checked, worst / dx);
+  EXPECT_GT(checked, 40);
+}
+
+TEST_F(PostTest, IsoSurfaceFollowsTheWave3D) {
+  write<3>(3, 0.25, wavy<3>(1.0));
+  run(make_case(3, "free_surface = true\n"), "free_surface");
+  const post::VtkContent v = post::read_vtk(dir_ / "post/free_surface/free_surface_000003.vtp");
+  EXPECT_GT(v.cells, 1000u); // triangles
+  EXPECT_DOUBLE_EQ(v.numbers.at("TimeValue"), 0.25);
+  int checked = 0;
+  double worst = 0;
+  for (const auto &p : v.coords)
+    if (p[0] > 0.1 && p[0] < 0.7 && p[1] > 0.1 && p[1] < 0.2 && p[2] > -H / 2) {
+      worst = std::max(worst, std::abs(p[2] - eta(p[0])));
+      ++checked;
+    }
+  EXPECT_GT(checked, 500);
+  EXPECT_LT(worst, dx / 4);
+  std::printf("3D iso-surface (%d points): largest |z - eta| = %.3g dx\n", checked, worst / dx);
+  // The collection lists the snapshot with its time.
+  std::ifstream pvd(dir_ / "post/free_surface.pvd");
+  std::stringstream text;
+  text << pvd.rdbuf();
+  EXPECT_NE(text.str().find("timestep=\"0.25\""), std::string::npos);
+  EXPECT_NE(text.str().find("free_surface/free_surface_000003.vtp"), std::string::npos);
+}
+
+TEST_F(PostTest, MeanMapEqualsTheAnalyticMean) {
+  // eta_n = c_n A cos(kx); the window [0.5, 1.5] holds c = 0.5, -0.5, 0.25 (mean 1/12).
+  const double cs[] = {1.0, 0.5, -0.5, 0.25, -1.0};
+  for (int n = 0; n < 5; ++n)
+    write<3>(n, 0.5 * n, wavy<3>(cs[n], true)); // t = 0, 0.5, 1, 1.5, 2; a wall at y = 0
+  run(make_case(3, "mean_map = true\nmean_map_start = 0.5\nmean_map_end = 1.5\nlpp = 0.8\n"),
+      "mean_map");
+  const post::VtkContent v = post::read_vtk(dir_ / "post/mean_wave_height.vti");
+  const double mean_c = (0.5 - 0.5 + 0.25) / 3;
+  const auto &mean = v.arrays.at("mean_wave_height").values;
+  const auto &wet = v.arrays.at("wet_fraction").values;
+  ASSERT_EQ(mean.size(), std::size_t(v.dims[0]) * v.dims[1]);
+  EXPECT_EQ(v.dims[2], 1);
+  EXPECT_DOUBLE_EQ(v.spacing[0], dx / 2);
+  int checked = 0;
+  double worst = 0;
+  for (int j = 0; j < v.dims[1]; ++j)
+    for (int i = 0; i < v.dims[0]; ++i) {
+      const double x = v.origin[0] + i * v.spacing[0], y = v.origin[1] + j * v.spacing[1];
+      if (x < 0.1 || x > 0.7 || y < 0.5 * dx || y > 0.2)
+        continue; // from dx/2 off the wall at y = 0 to 2h from the open side at y = 0.3
+      const std::size_t m = i + std::size_t(v.dims[0]) * j;
+      EXPECT_EQ(wet[m], 1.0);
+      worst = std::max(worst, std::abs(mean[m] - eta(x, mean_c)));
+      ++checked;
+    }
+  EXPECT_GT(checked, 500);
+  EXPECT_LT(worst, dx / 4);
+  std::printf("mean map (%d nodes): largest |mean - analytic| = %.3g dx\n", checked, worst / dx);
+  EXPECT_TRUE(fs::exists(dir_ / "post/mean_wave_height.png"));
+}
+
+TEST_F(PostTest, SliceReproducesALinearVelocityField) {
+  write<3>(0, 0.0, wavy<3>(1.0));
+  write<3>(1, 0.1, wavy<3>(1.0));
+  run(make_case(3, "slices = true\nslice_x = [0.15, 0.65]\n"), "slices");
+  for (int q = 0; q < 2; ++q) {
+    const double xs = q == 0 ? 0.15 : 0.65;
+    const post::VtkContent v =
+        post::read_vtk(dir_ / "post/slices" / ("slice_" + std::to_string(q) + "_000001.vti"));
+    EXPECT_EQ(v.dims[0], 1);
+    EXPECT_DOUBLE_EQ(v.origin[0], xs);
+    const auto &vel = v.arrays.at("velocity");
+    ASSERT_EQ(vel.components, 3);
+    int checked = 0;
+    double worst = 0;
+    for (int k = 0; k < v.dims[2]; ++k)
+      for (int j = 0; j < v.dims[1]; ++j) {
+        const double y = v.origin[1] + j * v.spacing[1], z = v.origin[2] + k * v.spacing[2];
+        if (y < 0.08 || y > 0.22 || z < -H + 0.08 || z > eta(xs) - 0.08)
+          continue; // 2h and more from the block's faces and the free surface
+        const std::size_t m = j + std::size_t(v.dims[1]) * k;
+        const auto u = u_lin(xs, y, z);
+        for (int c = 0; c < 3; ++c)
+          worst = std::max(worst, std::abs(vel.values[3 * m + c] - u[c]));
+        ++checked;
+      }
+    EXPECT_GT(checked, 20);
+    EXPECT_LT(worst, 2e-6) << "slice " << q; // float round-off on |u| ~ 0.5 m/s
+    std::printf("slice %d (%d nodes): largest |u - u_linear| = %.3g m/s\n", q, checked, worst);
+    // Above the surface: NaN (no fluid).
+    const std::size_t top = std::size_t(v.dims[1]) * (v.dims[2] - 1) + v.dims[1] / 2;
+    EXPECT_TRUE(std::isnan(vel.values[3 * top]));
+    EXPECT_LT(v.arrays.at("indicator").values[top], 0.5);
+  }
+  EXPECT_TRUE(fs::exists(dir_ / "post/slice_1.pvd"));
+}
+
+TEST_F(PostTest, ParticlesKeepEveryField) {
+  auto ps = wavy<3>(1.0);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    ps.rho[i] = Real(1000 + 0.001 * i);
+    ps.p[i] = Real(i % 97);
+  }
+  write<3>(7, 1.5, ps);
+  run(make_case(3, "particles = true\nx_fp = 0.8\nx_direction = '-x'\nwater_level = -0.1\n"),
+      "particles");
+  const post::VtkContent v = post::read_vtk(dir_ / "post/particles/particles_000007.vtp");
+  ASSERT_EQ(v.points, ps.size());
+  EXPECT_EQ(v.cells, ps.size());
+  for (const char *a : {"velocity", "density", "pressure", "mass", "kind", "body", "id"})
+    EXPECT_TRUE(v.arrays.count(a)) << a;
+  const auto &id = v.arrays.at("id").values;
+  std::size_t checked = 0;
+  for (std::size_t r = 0; r < v.points; r += 37) {
+    const std::size_t i = std::size_t(id[r]); // the stored id is the original index here
+    ASSERT_LT(i, ps.size());
+    EXPECT_FLOAT_EQ(float(v.arrays.at("density").values[r]), ps.rho[i]);
+    EXPECT_FLOAT_EQ(float(v.arrays.at("pressure").values[r]), ps.p[i]);
+    // Product frame: x_p = -(x - 0.8), y_p = y, z_p = z + 0.1; u_p = -u.
+    EXPECT_NEAR(v.coords[r][0], 0.8 - ps.pos[0][i], 1e-6);
+    EXPECT_NEAR(v.coords[r][1], ps.pos[1][i], 1e-6);
+    EXPECT_NEAR(v.coords[r][2], ps.pos[2][i] + 0.1, 1e-6);
+    EXPECT_FLOAT_EQ(float(v.arrays.at("velocity").values[3 * r]), -ps.vel[0][i]);
+    ++checked;
+  }
+  EXPECT_GT(checked, 100u);
+  EXPECT_NE(v.strings.at("frame").find("x_p = -(x - 0.8)"), std::string::npos);
+}
+
+TEST_F(PostTest, HullProfileAtAWall) {
+  write<3>(0, 0.0, wavy<3>(1.0, true));
+  run(make_case(3, "hull_profile = true\nlpp = 0.8\nhull_x_min = 0.2\nhull_x_max = 0.6\n"
+                   "gauges = true\n[[post.gauge]]\nname = 'at_wall'\nposition = [0.35, 0.01]\n"
+                   "[[post.gauge]]\nname = 'off_wall'\nposition = [0.45, 0.05]\n"),
+      "hull_profile,gauges");
+  // Gauges dx/2 and 2.5 dx off the wall: the wall-corrected column.
+  const auto g = csv(dir_ / "post/gauges.csv");
+  EXPECT_NEAR(std::stod(g[1][1]), eta(0.35), dx / 4);
+  EXPECT_NEAR(std::stod(g[1][2]), eta(0.45), dx / 4);
+  std::printf("gauges next to a wall: %.3g dx, %.3g dx\n",
+              std::abs(std::stod(g[1][1]) - eta(0.35)) / dx,
+              std::abs(std::stod(g[1][2]) - eta(0.45)) / dx);
+  const auto rows = csv(dir_ / "post/hull_wave_profile.csv");
+  ASSERT_EQ(rows[0][4], "z_p");
+  ASSERT_EQ(rows.size(), 1u + 21u); // stations 0.2, 0.22, ..., 0.6
+  double worst = 0;
+  for (std::size_t r = 1; r < rows.size(); ++r) {
+    const double x = std::stod(rows[r][1]);
+    EXPECT_NEAR(std::stod(rows[r][4]), eta(x), dx / 4) << "at x = " << x;
+    worst = std::max(worst, std::abs(std::stod(rows[r][4]) - eta(x)));
+    EXPECT_NEAR(std::stod(rows[r][5]), std::stod(rows[r][4]) / 0.8, 1e-6);
+  }
+  std::printf("hull profile: largest |z - eta| = %.3g dx\n", worst / dx);
+}
+
+TEST_F(PostTest, SymmetryPlaneGetsMirrorImages) {
+  // Half-ship scenes: no ghosts behind the centreplane y = 0; sph-post mirrors the particles
+  // near it, as the solver does, so gauges and the map next to the plane stay exact.
+  write<3>(0, 0.0, wavy<3>(1.0));
+  std::ostringstream s;
+  s << "[scene]\nname = 'half'\ndimension = 3\n[geometry]\ndx = " << dx << "\n"
+    << "[geometry.tank]\nmin = [0, 0, -0.2]\nmax = [0.8, 0.3, 0.1]\nsymmetry_min_y = true\n"
+    << "[[geometry.fluid]]\nmin = [0, 0, -0.2]\nmax = [0.8, 0.3, 0]\n[numerics]\nt_end = 1\n"
+    << "[post]\ngauges = true\nmean_map = true\n[[post.gauge]]\nname = 'plane'\n"
+    << "position = [0.3, 0.0]\n[[post.gauge]]\nname = 'near'\nposition = [0.5, 0.01]\n";
+  const sph::Case c = sph::parse_case(s.str(), dir_ / "case.toml");
+  run(c, "gauges,mean_map");
+  const auto rows = csv(dir_ / "post/gauges.csv");
+  EXPECT_NEAR(std::stod(rows[1][1]), eta(0.3), dx / 4);
+  EXPECT_NEAR(std::stod(rows[1][2]), eta(0.5), dx / 4);
+  const post::VtkContent v = post::read_vtk(dir_ / "post/mean_wave_height.vti");
+  // The map covers the particles' extent (y_p from dx/2), not the mirror side.
+  EXPECT_NEAR(v.origin[1], 0.5 * dx, 1e-9);
+  double worst = 0;
+  for (int j = 0; j < 8; ++j) // y_p from 0 to 2h - dx/2
+    for (int i = 0; i < v.dims[0]; ++i) {
+      const double x = v.origin[0] + i * v.spacing[0];
+      if (x < 0.1 || x > 0.7)
+        continue;
+      const double z = v.arrays.at("mean_wave_height").values[i + std::size_t(v.dims[0]) * j];
+      worst = std::max(worst, std::abs(z - eta(x)));
+    }
+  std::printf("symmetry plane: gauges %.3g, %.3g dx; map within 2h of the plane %.3g dx\n",
+              std::abs(std::stod(rows[1][1]) - eta(0.3)) / dx,
+              std::abs(std::stod(rows[1][2]) - eta(0.5)) / dx, worst / dx);
+  EXPECT_LT(worst, dx / 4);
+}
+
+TEST_F(PostTest, KcsTable2) {
+  const auto g = post::kcs_table2();
+  ASSERT_EQ(g.size(), 15u);
+  EXPECT_EQ(g[0].name, "WG1");
+  EXPECT_DOUBLE_EQ(g[0].y, 0.188);
+  EXPECT_DOUBLE_EQ(g[8].x, 0.850);
+  EXPECT_DOUBLE_EQ(g[8].y, 1.214);
+  EXPECT_DOUBLE_EQ(g[14].x, 2.732);
+  EXPECT_DOUBLE_EQ(g[14].y, 1.275);
+  EXPECT_EQ(g[3].group, g[5].group);
+  EXPECT_NE(g[2].group, g[3].group);
+}
+
+TEST_F(PostTest, Table2GaugesOutsideTheDomainAreLeftOut) {
+  write<3>(0, 0.0, wavy<3>(1.0));
+  // FP at tank x = 0.1, particles in y [0.01, 0.29]: of Table 2 only WG1 (0, 0.188) lies
+  // inside; the listed gauge is kept.
+  run(make_case(3, "gauges = true\nkcs_table2 = true\nx_fp = 0.1\n[[post.gauge]]\n"
+                   "name = 'mine'\nposition = [0.3, 0.15]\n"),
+      "gauges");
+  const auto rows = csv(dir_ / "post/gauges.csv");
+  ASSERT_EQ(rows[0].size(), 3u);
+  EXPECT_EQ(rows[0][1], "WG1");
+  EXPECT_EQ(rows[0][2], "mine");
+  EXPECT_NEAR(std::stod(rows[1][2]), eta(0.4), dx / 4);
+}
+
+// ---- bad input: a clear error naming the file or gauge; nothing already written changes ----
+
+void expect_throw_mentioning(const std::function<void()> &f, const std::string &what) {
+  try {
+    f();
+    ADD_FAILURE() << "no error; expected one mentioning " << what;
+  } catch (const std::exception &e) {
+    EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+  }
+}
+
+TEST_F(PostTest, BadInputIsNamedAndNothingIsOverwritten) {
+  const sph::Case c = make_case(3, "gauges = true\n[[post.gauge]]\nname = 'far'\n"
+                                   "position = [0.4, 2.5]\n");
+  fs::create_directories(dir_ / "post");
+  std::ofstream(dir_ / "post/gauges.csv") << "old\n";
+  const auto unchanged = [&] {
+    std::ifstream in(dir_ / "post/gauges.csv");
+    std::string s;
+    std::getline(in, s);
+    EXPECT_EQ(s, "old");
+    for (auto &e : fs::directory_iterator(dir_ / "post"))
+      EXPECT_EQ(e.path().filename().string().find(".staging"), std::string::npos);
+  };
+  // Empty series.
+  expect_throw_mentioning([&] { run(c, "gauges"); }, (dir_ / "run").string());
+  unchanged();
+  // A gauge outside the domain.
+  write<3>(0, 0.0, wavy<3>(1.0));
+  expect_throw_mentioning([&] { run(c, "gauges"); }, "gauge 'far'");
+  unchanged();
+  // A truncated file, then a foreign HDF5 file (valid HDF5, another format), then not HDF5.
+  const sph::Case ok = make_case(3, "gauges = true\n[[post.gauge]]\nname = 'g'\n"
+                                    "position = [0.4, 0.1]\n");
+  write<3>(1, 1.0, wavy<3>(1.0));
+  const fs::path f1 = dir_ / "run/snap_000001.h5";
+  std::string bytes;
+  {
+    std::ifstream in(f1, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    bytes = s.str();
+  }
+  std::ofstream(f1, std::ios::binary | std::ios::trunc) << bytes.substr(0, bytes.size() / 2);
+  expect_throw_mentioning([&] { run(ok, "gauges"); }, f1.string());
+  unchanged();
+  std::string foreign = bytes;
+  const auto at = foreign.find("kcs-sph snapshot 1");
+  ASSERT_NE(at, std::string::npos);
+  foreign.replace(at, 7, "xyz-abc");
+  std::ofstream(f1, std::ios::binary | std::ios::trunc) << foreign;
+  expect_throw_mentioning([&] { run(ok, "gauges"); }, f1.string());
+  unchanged();
+  std::ofstream(f1, std::ios::binary | std::ios::trunc) << "not HDF5 at all\n";
+  expect_throw_mentioning([&] { run(ok, "gauges"); }, f1.string());
+  unchanged();
+  // Restored, the same run succeeds and replaces the file.
+  std::ofstream(f1, std::ios::binary | std::ios::trunc) << bytes;
+  run(ok, "gauges");
+  EXPECT_EQ(csv(dir_ / "post/gauges.csv").size(), 3u);
+  expect_throw_mentioning([] { post::parse_products("gauges,slicez"); }, "slicez");
+}
+
+TEST_F(PostTest, CaseKeysAreChecked) {
+  expect_throw_mentioning([&] { make_case(3, "grid_spacing = 0.02\n"); }, "post.grid_spacing");
+  expect_throw_mentioning([&] { make_case(3, "gauges = true\n"); }, "post.gauges");
+  expect_throw_mentioning([&] { make_case(3, "slices = true\n"); }, "post.slices");
+  expect_throw_mentioning([&] { make_case(3, "x_direction = 'x'\n"); }, "post.x_direction");
+  expect_throw_mentioning([&] { make_case(3, "kcs_tabel2 = true\n"); }, "did you mean");
+  const sph::Case c = make_case(3, "kcs_table2 = true\ngauges = true\nx_fp = 1.5\nlpp = 6.0702\n"
+                                   "slice_x = [0.5]\n[[post.gauge]]\nname = 'mine'\n"
+                                   "position = [0.1, 0.2]\ngroup = 'extra'\n");
+  EXPECT_TRUE(c.post.gauges);
+  EXPECT_EQ(post::gauge_list(c.post).size(), 16u);
+  EXPECT_EQ(c.post.slice_x.size(), 1u);
+  EXPECT_DOUBLE_EQ(c.post.x_fp, 1.5);
+}
+
+} // namespace
+
+namespace {
+
+// Speed (issue 4: all products for one snapshot of 1 M particles in at most 10 s on the 2-core
+// machine). Long, so it runs only with SPH_POST_BENCH=1:
+//   SPH_POST_BENCH=1 OMP_WAIT_POLICY=passive build/bin/post_tests --gtest_filter='PostSpeed.*'
+TEST(PostSpeed, AllProductsOfAMillionParticles) {
+  if (!std::getenv("SPH_POST_BENCH"))
+    GTEST_SKIP() << "set SPH_POST_BENCH=1 to run";
+  const fs::path dir = fs::temp_directory_path() / ("sph_post_speed_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir / "run");
+  // Tank 2.0 x 0.8 x 0.6 m at dx = 0.01 (960 000 fluid particles, surface z = 0.03 cos(pi x)),
+  // a vertical hull side of 5 ghost layers at y < 0 (48 000 ghosts).
+  const double d = 0.01, lx = 2.0, ly = 0.8, depth = 0.6;
+  sph::ParticleStore<3> ps;
+  const Real m = Real(1000 * d * d * d);
+  ps.reserve(1010000);
+  for (int i = 0; i < int(lx / d + 0.5); ++i)
+    for (int j = 0; j < int(ly / d + 0.5); ++j) {
+      const double x = (i + 0.5) * d, y = (j + 0.5) * d;
+      for (double z = 0.03 * std::cos(std::numbers::pi * x) - 0.5 * d; z > -depth; z -= d) {
+        const std::size_t n = ps.add({Real(x), Real(y), Real(z)}, sph::Kind::fluid, 1000, 0, m);
+        ps.vel[0][n] = Real(1 + 0.1 * z);
+        ps.vel[1][n] = Real(0.05 * x);
+        ps.vel[2][n] = Real(0.01 * y);
+      }
+    }
+  for (int i = 0; i < int(lx / d + 0.5); ++i)
+    for (int j = 0; j < 5; ++j)
+      for (double z = -depth + 0.5 * d; z < 0.15; z += d)
+        ps.add({Real((i + 0.5) * d), Real(-(j + 0.5) * d), Real(z)}, sph::Kind::ghost, 1000, 0, m,
+               1);
+  sph::SnapshotMeta meta;
+  meta.dx = d;
+  meta.h = 2 * d;
+  meta.c0 = 30;
+  meta.case_name = "speed";
+  sph::write_snapshot(dir / "run/snap_000000.h5", ps, meta);
+  std::ostringstream s;
+  s << "[scene]\nname = 'speed'\ndimension = 3\n[geometry]\ndx = 0.01\n[[geometry.fluid]]\n"
+    << "min = [0, 0, -0.6]\nmax = [2, 0.8, 0]\n[numerics]\nt_end = 1\n[post]\nlpp = 2.0\n"
+    << "gauges = true\nslices = true\nslice_x = [0.5, 1.0]\n";
+  for (int g = 0; g < 15; ++g)
+    s << "[[post.gauge]]\nname = 'G" << g << "'\nposition = [" << 0.1 + 0.12 * g << ", "
+      << 0.1 + 0.04 * g << "]\ngroup = 'g" << g / 3 << "'\n";
+  const sph::Case c = sph::parse_case(s.str(), dir / "case.toml");
+  const auto t0 = std::chrono::steady_clock::now();
+  const post::PostReport rep =
+      post::make_products(c, dir / "run", dir / "post", post::parse_products("all"));
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("%zu particles, all products: %.2f s;", ps.size(), wall);
+  for (auto &[k, v] : rep.seconds)
+    std::printf(" %s %.2f", k.c_str(), v);
+  std::printf("\n");
+  EXPECT_LT(wall, 10.0);
+  if (std::getenv("SPH_POST_KEEP"))
+    std::printf("products kept in %s\n", (dir / "post").c_str());
+  else
+    fs::remove_all(dir);
+}
+
+} // namespace

@@ -1,0 +1,279 @@
+// Crash safety (issue 7): sph-run is killed with SIGKILL at several moments (while a snapshot is
+// being written, between a snapshot and its XDMF index entry, inside a step, while a resumed run
+// sets up its logs, right after a rename) and resumed with `--resume latest` each time. After every
+// kill, every snapshot on disk under its final name and every snapshot listed in snapshots.xdmf
+// must be readable and equal to the same snapshot of an uninterrupted run, bit for bit; the
+// finished series (all snapshots, the XDMF index and monitors.csv) must equal the uninterrupted
+// run's exactly, at the same thread count.
+#include <gtest/gtest.h>
+
+#include <poll.h>
+#include <sys/inotify.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <functional>
+#include <map>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include "helpers.hpp"
+#include "sph/run.hpp"
+#include "sph/snapshot.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using rel::Child;
+
+// A 2D dam break small enough to run in about a second: 800 fluid particles, 21 snapshots,
+// monitors every half snapshot interval with a front position, a pressure probe and a gauge.
+const char *case_text = R"([scene]
+name = "kill_resume"
+dimension = 2
+[fluid]
+density = 1000.0
+gravity = [0.0, -9.81]
+expected_depth = 0.4
+[geometry]
+dx = 0.01
+[geometry.tank]
+min = [0.0, 0.0]
+max = [0.8, 0.6]
+slip = "no-slip"
+[[geometry.fluid]]
+min = [0.0, 0.0]
+max = [0.2, 0.4]
+[numerics]
+h_over_dx = 1.3
+integrator = "rk4"
+t_end = 0.2
+[output]
+snapshot_interval = 0.01
+monitor_interval = 0.005
+front_position = true
+[[output.pressure_probe]]
+name = "P1"
+position = [0.8, 0.05]
+[[output.wave_gauge]]
+name = "H1"
+position = [0.3]
+)";
+constexpr int last_snapshot = 20; // t_end / snapshot_interval
+const std::string threads = "2";
+
+/// Directory events (file created, renamed into place) through inotify.
+class Watch {
+public:
+  explicit Watch(const fs::path &dir) {
+    fd_ = inotify_init1(IN_CLOEXEC);
+    wd_ = inotify_add_watch(fd_, dir.c_str(), IN_CREATE | IN_MOVED_TO);
+    if (fd_ < 0 || wd_ < 0)
+      ADD_FAILURE() << "inotify on " << dir << " failed: " << std::strerror(errno);
+  }
+  ~Watch() {
+    if (fd_ >= 0)
+      ::close(fd_);
+  }
+  /// Waits until an event with `mask` bits names `file`; false if the child exited first or
+  /// after `timeout_s` seconds.
+  bool wait_for(std::uint32_t mask, const std::string &file, Child &child, double timeout_s = 60) {
+    const auto t0 = std::chrono::steady_clock::now();
+    alignas(inotify_event) char buf[8192];
+    while (true) {
+      pollfd p{fd_, POLLIN, 0};
+      const int r = ::poll(&p, 1, 20);
+      if (r > 0) {
+        const ssize_t len = ::read(fd_, buf, sizeof buf);
+        for (ssize_t off = 0; off < len;) {
+          const auto *e = reinterpret_cast<const inotify_event *>(buf + off);
+          if ((e->mask & mask) && e->len > 0 && file == e->name)
+            return true;
+          off += static_cast<ssize_t>(sizeof(inotify_event) + e->len);
+        }
+        continue;
+      }
+      if (!child.running())
+        return false;
+      if (std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() > timeout_s)
+        return false;
+    }
+  }
+
+private:
+  int fd_ = -1, wd_ = -1;
+};
+
+std::vector<std::string> lines_of(const std::string &text, bool complete_only) {
+  std::vector<std::string> out;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    const std::size_t nl = text.find('\n', at);
+    if (nl == std::string::npos) {
+      if (!complete_only)
+        out.push_back(text.substr(at));
+      break;
+    }
+    out.push_back(text.substr(at, nl - at));
+    at = nl + 1;
+  }
+  return out;
+}
+
+/// Checks the run folder after a kill against the uninterrupted run `ref`; returns the index of
+/// the last snapshot with its final name (-1 if none).
+int check_after_kill(const fs::path &run, const fs::path &ref, const std::string &moment) {
+  SCOPED_TRACE("after the kill " + moment);
+  const std::regex snap_re("snap_([0-9]{6})\\.h5");
+  std::set<std::string> whole;
+  int latest = -1;
+  for (const auto &e : fs::directory_iterator(run)) {
+    const std::string n = e.path().filename().string();
+    std::smatch m;
+    if (!std::regex_match(n, m, snap_re))
+      continue;
+    whole.insert(n);
+    latest = std::max(latest, std::stoi(m[1]));
+    // Readable, whole, and the same bits as the uninterrupted run's snapshot of that index.
+    EXPECT_TRUE(rel::same_snapshot<2>(e.path(), ref / n));
+  }
+  // Every snapshot the index reports exists under its final name, with the reported time.
+  if (fs::exists(run / "snapshots.xdmf")) {
+    const std::string x = rel::slurp(run / "snapshots.xdmf");
+    EXPECT_TRUE(x.size() > 8 && x.ends_with("</Xdmf>\n")) << "snapshots.xdmf is not whole";
+    const std::regex entry_re("<Time Value=\"([^\"]+)\"/>[^]*?>(snap_[0-9]{6}\\.h5):/particles/"
+                              "position<");
+    int entries = 0;
+    for (auto it = std::sregex_iterator(x.begin(), x.end(), entry_re); it != std::sregex_iterator();
+         ++it) {
+      ++entries;
+      const std::string f = (*it)[2];
+      EXPECT_TRUE(whole.count(f)) << "snapshots.xdmf lists " << f << ", which is not on disk";
+      if (whole.count(f)) {
+        EXPECT_EQ(sph::read_snapshot_meta(run / f).time, std::strtod((*it)[1].str().c_str(), 0))
+            << f;
+      }
+    }
+    EXPECT_GT(entries, 0);
+  }
+  // monitors.csv: its complete rows are the uninterrupted run's first rows.
+  if (fs::exists(run / "monitors.csv")) {
+    const auto got = lines_of(rel::slurp(run / "monitors.csv"), true);
+    const auto want = lines_of(rel::slurp(ref / "monitors.csv"), true);
+    EXPECT_LE(got.size(), want.size());
+    for (std::size_t i = 0; i < std::min(got.size(), want.size()); ++i)
+      EXPECT_EQ(got[i], want[i]) << "monitors.csv row " << i;
+  }
+  return latest;
+}
+
+/// One kill: what the run waits for before the SIGKILL.
+struct Moment {
+  std::string name;
+  std::function<bool(Watch &, Child &)> wait; // false: the moment never came
+};
+
+TEST(KillResume, EveryReportedSnapshotIsWholeAndResumeIsBitwise) {
+  rel::TempDir tmp;
+  const fs::path case_file = tmp / "case.toml";
+  rel::spit(case_file, case_text);
+  const fs::path ref = tmp / "ref", run = tmp / "run";
+  for (const auto &dir : {ref, run}) {
+    const auto prep = rel::run_tool("kcs-prep", {case_file.string(), "--out", dir.string()},
+                                    tmp.path(), "prep_" + dir.filename().string());
+    ASSERT_EQ(prep.code, 0) << prep.err;
+  }
+  // The uninterrupted run.
+  const auto one = rel::run_tool(
+      "sph-run", {case_file.string(), "--out", ref.string(), "--threads", threads, "--quiet"},
+      tmp.path(), "ref");
+  ASSERT_EQ(one.code, 0) << one.err;
+  ASSERT_TRUE(fs::exists(ref / sph::snapshot_name(last_snapshot)));
+
+  auto created = [](std::string f) {
+    return [f](Watch &w, Child &c) { return w.wait_for(IN_CREATE, f, c); };
+  };
+  auto renamed = [](std::string f) {
+    return [f](Watch &w, Child &c) { return w.wait_for(IN_MOVED_TO, f, c); };
+  };
+  const std::vector<Moment> moments{
+      {"while snapshot 3 is written", created("snap_000003.h5.tmp")},
+      {"between snapshot 6 and its index entry",
+       [&](Watch &w, Child &c) {
+         return renamed("snap_000006.h5")(w, c) && created("snapshots.xdmf.tmp")(w, c);
+       }},
+      {"inside a step after snapshot 9",
+       [&](Watch &w, Child &c) {
+         if (!renamed("snap_000009.h5")(w, c))
+           return false;
+         std::this_thread::sleep_for(std::chrono::milliseconds(3));
+         return true;
+       }},
+      {"while the resumed run rewrites monitors.csv", created("monitors.csv.tmp")},
+      {"while snapshot 13 is written", created("snap_000013.h5.tmp")},
+      {"right after snapshot 16 is renamed into place", renamed("snap_000016.h5")},
+  };
+
+  int mid_write = 0; // kills that left a snapshot's temporary file behind
+  int latest = -1;
+  for (std::size_t k = 0; k < moments.size(); ++k) {
+    SCOPED_TRACE("kill " + std::to_string(k) + " " + moments[k].name);
+    std::vector<std::string> args{case_file.string(), "--out", run.string(),
+                                  "--threads",        threads, "--quiet"};
+    if (k > 0) {
+      args.push_back("--resume");
+      args.push_back("latest");
+    }
+    Watch watch(run);
+    Child child(rel::tool("sph-run"), args, tmp.path(), "run" + std::to_string(k));
+    const bool came = moments[k].wait(watch, child);
+    child.kill9();
+    ASSERT_TRUE(came) << "the moment never came; sph-run: " << child.err();
+    ASSERT_TRUE(child.killed_by_sigkill()) << "sph-run ended before the kill: " << child.err();
+    if (k > 0) { // the resumed run announced the snapshot it continues from (flushed at once)
+      EXPECT_NE(child.out().find("input " + (run / sph::snapshot_name(latest)).string()),
+                std::string::npos)
+          << child.out();
+    }
+    for (const auto &e : fs::directory_iterator(run)) {
+      const std::string n = e.path().filename().string();
+      if (n.starts_with("snap_") && n.ends_with(".h5.tmp") &&
+          !fs::exists(run / n.substr(0, n.size() - 4)))
+        ++mid_write;
+    }
+    const int now = check_after_kill(run, ref, moments[k].name);
+    EXPECT_GE(now, latest) << "a whole snapshot disappeared";
+    latest = now;
+    ASSERT_GE(latest, 0);
+  }
+  // The snapshot writer was caught between creating its temporary file and the rename.
+  EXPECT_GE(mid_write, 1) << "no kill landed while a snapshot was being written";
+  std::printf("[          ] kills: %zu, of which %d while a snapshot was being written; "
+              "last whole snapshot before the final resume: %d\n",
+              moments.size(), mid_write, latest);
+
+  // The final resume reaches t_end.
+  const auto fin = rel::run_tool("sph-run",
+                                 {case_file.string(), "--out", run.string(), "--threads", threads,
+                                  "--quiet", "--resume", "latest"},
+                                 tmp.path(), "final");
+  ASSERT_EQ(fin.code, 0) << fin.err;
+  EXPECT_NE(fin.out.find("input " + (run / sph::snapshot_name(latest)).string()), std::string::npos)
+      << fin.out;
+  EXPECT_NE(fin.out.find("done: t = 0.2 s"), std::string::npos) << fin.out;
+
+  // The whole series equals the uninterrupted run: every field of every snapshot, the index and
+  // the monitor log, and no temporary file is left.
+  for (int k = 0; k <= last_snapshot; ++k)
+    EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
+        << "snapshot " << k;
+  EXPECT_EQ(rel::slurp(run / "snapshots.xdmf"), rel::slurp(ref / "snapshots.xdmf"));
+  EXPECT_EQ(rel::slurp(run / "monitors.csv"), rel::slurp(ref / "monitors.csv"));
+  for (const auto &e : fs::directory_iterator(run))
+    EXPECT_FALSE(e.path().extension() == ".tmp") << "left behind: " << e.path();
+}
+
+} // namespace

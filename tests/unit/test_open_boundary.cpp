@@ -1,0 +1,231 @@
+// Open boundaries (issue 5, paper Section 2.3): the ramp, the buffers' bookkeeping, mass
+// conservation through them, removal of particles that leave the tank, and a restart that
+// continues bit for bit with particles coming and going.
+#include "sph/open_boundary.hpp"
+
+#include <gtest/gtest.h>
+#include <omp.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <numbers>
+#include <sstream>
+#include <string>
+
+#include "geom/box_scene.hpp"
+#include "sph/case.hpp"
+#include "sph/run.hpp"
+#include "sph/snapshot.hpp"
+#include "sph/solver.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using sph::Kind;
+using sph::ParticleStore;
+
+struct TempDir {
+  fs::path dir;
+  TempDir() {
+    dir = fs::temp_directory_path() /
+          ("sph_ob_" + std::to_string(::getpid()) + "_" +
+           ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+  }
+  ~TempDir() { fs::remove_all(dir); }
+};
+
+struct OneThread {
+  int before = omp_get_max_threads();
+  OneThread() { omp_set_num_threads(1); }
+  ~OneThread() { omp_set_num_threads(before); }
+};
+
+// A 1 m long, 0.3 m deep stream at 1 m/s, dx = 0.025 m.
+sph::Case stream_case(double t_end, double ramp = 0.2, double snapshot_interval = 0.0) {
+  std::ostringstream os;
+  os << "[scene]\nname = \"ob_stream\"\ndimension = 2\n"
+     << "[fluid]\ngravity = [0.0, -9.81]\nexpected_velocity = 1.0\nexpected_depth = 0.3\n"
+     << "[geometry]\ndx = 0.025\n"
+     << "[geometry.tank]\nmin = [0.0, 0.0]\nmax = [1.0, 0.6]\nslip = \"free-slip\"\n"
+     << "[[geometry.fluid]]\nmin = [0.0, 0.0]\nmax = [1.0, 0.3]\n"
+     << "[open_boundary]\nvelocity = 1.0\nramp_time = " << ramp
+     << "\ninflow_length = 0.1\noutflow_length = 0.1\nwater_level = 0.3\n"
+     << "[numerics]\nt_end = " << t_end << "\n"
+     << "[output]\nsnapshot_interval = " << snapshot_interval << "\nmonitor_interval = 0.02\n";
+  return sph::parse_case(os.str(), "ob_stream.toml");
+}
+
+double fluid_mass(const ParticleStore<2> &ps) {
+  double m = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.kind_of(i) == Kind::fluid)
+      m += ps.mass[i];
+  return m;
+}
+
+TEST(OpenBoundary, RampIsSmoothAndReachesTheStream) {
+  const sph::Case c = stream_case(1.0, 0.5);
+  const ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  const sph::OpenBoundary<2> ob(c, ps, {});
+  EXPECT_EQ(ob.stream_velocity(0.0), 0.0);
+  EXPECT_DOUBLE_EQ(ob.stream_velocity(0.25), 0.5);
+  EXPECT_EQ(ob.stream_velocity(0.5), 1.0);
+  EXPECT_EQ(ob.stream_velocity(2.0), 1.0);
+  EXPECT_EQ(ob.stream_acceleration(0.6), 0.0);
+  // dU/dt integrates to U (midpoint rule over the ramp) and starts and ends at 0.
+  double u = 0;
+  const int n = 1000;
+  for (int k = 0; k < n; ++k)
+    u += ob.stream_acceleration((k + 0.5) * 0.5 / n) * 0.5 / n;
+  EXPECT_NEAR(u, 1.0, 1e-6);
+  EXPECT_NEAR(ob.stream_acceleration(1e-9), 0.0, 1e-6);
+}
+
+TEST(OpenBoundary, SceneWithoutOpenBoundaryRunsNone) {
+  sph::Case c = stream_case(0.1);
+  c.open_boundary.reset();
+  sph::Solver<2> s(c, geom::fill_box_scene<2>(c, nullptr));
+  EXPECT_FALSE(s.features().open_boundary);
+  EXPECT_EQ(s.open_boundary(), nullptr);
+  EXPECT_TRUE(s.counters().empty());
+}
+
+TEST(OpenBoundary, BuffersMarkedByTheFill) {
+  const sph::Case c = stream_case(0.1);
+  geom::FillReport rep;
+  const ParticleStore<2> ps = geom::fill_box_scene<2>(c, &rep);
+  // 4 layers of 12 sites in each 0.1 m buffer; no wall on the x faces.
+  EXPECT_EQ(rep.inflow, 48u);
+  EXPECT_EQ(rep.outflow, 48u);
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    EXPECT_GE(ps.pos[0][i], 0.0f);
+    EXPECT_LE(ps.pos[0][i], 1.0f);
+    if (ps.kind_of(i) == Kind::inflow) {
+      EXPECT_LT(ps.pos[0][i], 0.1f);
+    }
+    if (ps.kind_of(i) == Kind::outflow) {
+      EXPECT_GT(ps.pos[0][i], 0.9f);
+    }
+  }
+}
+
+TEST(OpenBoundary, MassBalancesThroughTheBuffers) {
+  const sph::Case c = stream_case(0.6);
+  sph::Solver<2> s(c, geom::fill_box_scene<2>(c, nullptr));
+  const double m0 = fluid_mass(s.particles());
+  const std::size_t cap = s.particles().rho.capacity();
+  int changes = 0;
+  std::size_t last_n = s.particles().size();
+  while (s.time() < 0.6) {
+    s.advance(0.6 - s.time());
+    changes += s.particles().size() != last_n;
+    last_n = s.particles().size();
+  }
+  const sph::OpenBoundaryTotals &t = s.open_boundary()->totals();
+  EXPECT_GT(t.spawned, 0u);
+  EXPECT_GT(t.removed, 0u);
+  EXPECT_GT(changes, 0);
+  EXPECT_GT(t.mass_in, 0.0);
+  // Inside = initial + in - out - lost, to float round-off of the sums.
+  EXPECT_NEAR(fluid_mass(s.particles()), m0 + t.mass_in - t.mass_out - t.mass_lost, 1e-9 * m0);
+  EXPECT_EQ(t.lost, 0u);
+  // The pool: particles came and went without the store reallocating.
+  EXPECT_EQ(s.particles().rho.capacity(), cap);
+  // The inflow buffer always spans its whole zone: its particles lie within [x_in0 - dx/2, x_in1).
+  double lo = 1e9, hi = -1e9;
+  for (std::size_t i = 0; i < s.particles().size(); ++i)
+    if (s.particles().kind_of(i) == Kind::inflow) {
+      lo = std::min(lo, double(s.particles().pos[0][i]));
+      hi = std::max(hi, double(s.particles().pos[0][i]));
+    }
+  EXPECT_GE(lo, -0.0125 - 1e-6);
+  EXPECT_LT(lo, 0.0125 + 1e-6);
+  EXPECT_GE(hi, 0.1 - 0.025);
+  EXPECT_LT(hi, 0.1);
+}
+
+TEST(OpenBoundary, ParticleOverTheWallIsRemovedAndCounted) {
+  const sph::Case c = stream_case(0.1);
+  ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  // A splash: one fluid particle flying outside the tank beyond the floor's walls.
+  const std::size_t i = ps.add({0.5f, -0.3f}, Kind::fluid, 1000.0f, 0.0f, 0.625f);
+  ps.id[i] = 999999;
+  sph::Solver<2> s(c, std::move(ps));
+  const sph::OpenBoundaryTotals &t = s.open_boundary()->totals();
+  EXPECT_EQ(t.lost, 1u);
+  EXPECT_FLOAT_EQ(float(t.mass_lost), 0.625f);
+  for (std::size_t k = 0; k < s.particles().size(); ++k)
+    EXPECT_NE(s.particles().id[k], 999999u);
+}
+
+void expect_same_snapshot(const fs::path &a, const fs::path &b) {
+  ParticleStore<2> pa, pb;
+  sph::SnapshotMeta ma, mb;
+  sph::read_snapshot(a, pa, ma);
+  sph::read_snapshot(b, pb, mb);
+  EXPECT_EQ(ma.time, mb.time);
+  EXPECT_EQ(ma.step, mb.step);
+  EXPECT_EQ(ma.counters, mb.counters);
+  ASSERT_EQ(pa.size(), pb.size());
+  for (int d = 0; d < 2; ++d) {
+    EXPECT_EQ(pa.pos[d], pb.pos[d]);
+    EXPECT_EQ(pa.vel[d], pb.vel[d]);
+  }
+  EXPECT_EQ(pa.rho, pb.rho);
+  EXPECT_EQ(pa.p, pb.p);
+  EXPECT_EQ(pa.mass, pb.mass);
+  EXPECT_EQ(pa.kind, pb.kind);
+  EXPECT_EQ(pa.id, pb.id);
+}
+
+TEST(OpenBoundary, ResumeContinuesBitForBit) {
+  const OneThread one_thread;
+  TempDir tmp;
+  const sph::Case full = stream_case(0.4, 0.2, 0.2);
+  const sph::Case half = stream_case(0.2, 0.2, 0.2);
+  const fs::path init = tmp.dir / "particles.h5";
+  {
+    sph::SnapshotMeta m;
+    m.dx = full.dx;
+    m.h = full.h_over_dx * full.dx;
+    m.c0 = sph::sound_speed(full);
+    m.case_text = full.source_text;
+    sph::write_snapshot(init, geom::fill_box_scene<2>(full, nullptr), m);
+  }
+  sph::RunOptions one;
+  one.out_dir = tmp.dir / "one";
+  one.input = init;
+  const sph::RunResult r1 = sph::run_case(full, one);
+
+  sph::RunOptions first;
+  first.out_dir = tmp.dir / "two";
+  first.input = init;
+  const sph::RunResult r2a = sph::run_case(half, first);
+  sph::RunOptions second;
+  second.out_dir = first.out_dir;
+  second.input = first.out_dir / sph::snapshot_name(1);
+  second.resume = true;
+  const sph::RunResult r2b = sph::run_case(full, second);
+  EXPECT_EQ(r2a.steps + r2b.steps, r1.steps);
+  // Particles came and went in both halves.
+  sph::SnapshotMeta m = sph::read_snapshot_meta(one.out_dir / sph::snapshot_name(2));
+  EXPECT_GT(m.counters.at("spawned"), 0.0);
+  EXPECT_GT(m.counters.at("removed"), 0.0);
+  for (int k : {1, 2})
+    expect_same_snapshot(one.out_dir / sph::snapshot_name(k),
+                         first.out_dir / sph::snapshot_name(k));
+  // The mass log continues seamlessly too.
+  auto slurp = [](const fs::path &f) {
+    std::ifstream in(f);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  EXPECT_EQ(slurp(one.out_dir / "monitors.csv"), slurp(first.out_dir / "monitors.csv"));
+}
+
+} // namespace
