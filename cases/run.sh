@@ -14,5 +14,8 @@ bin=${SPH_BIN:-$(dirname "$0")/../build/bin}
 "$bin/sph-run" "$case_file" --out "$out" "$@"
 "$bin/sph-post" "$case_file" --out "$out"
 echo
-echo "ParaView: open $out/snapshots.xdmf (particles over time); monitors: $out/monitors.csv;"
-echo "summary per snapshot: $out/post/series_summary.csv"
+echo "ParaView: open $out/snapshots.xdmf (raw particles over time) and the products in $out/post/"
+echo "  (*.pvd series: free surface, slices, particles; *.vti: mean wave height; $out/hull.vtk: the"
+echo "  hull as placed, when the scene has one)"
+echo "PNG plots: $(ls "$out"/post/*.png 2>/dev/null | tr '\n' ' ')"
+echo "logs: $out/monitors.csv (probes, gauges, hull force, open-boundary mass), $out/post/*.csv"
