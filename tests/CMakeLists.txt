@@ -43,6 +43,11 @@ target_link_libraries(verification_tests PRIVATE verification GTest::gtest_main)
 gtest_discover_tests(verification_tests PROPERTIES LABELS verification TIMEOUT 1500
                      DISCOVERY_TIMEOUT 60)
 
+# Stability suite on stiff and extreme cases (issue 7), reduced forms.
+add_executable(stability_tests verification/test_stability.cpp)
+target_link_libraries(stability_tests PRIVATE verification GTest::gtest_main)
+gtest_discover_tests(stability_tests PROPERTIES LABELS stability TIMEOUT 1500 DISCOVERY_TIMEOUT 60)
+
 if(SPH_BUILD_BENCH)
   add_subdirectory(bench)
 endif()

@@ -46,6 +46,8 @@ public:
       head << (D == 3 ? ",force_hull_x,force_hull_y,force_hull_z" : ",force_hull_x,force_hull_z");
     if (c.open_boundary) // Section 2.3: mass in the tank and through the buffers [kg]
       head << ",mass_fluid,mass_in,mass_out,mass_removed,mass_lost,lost";
+    else if (c.tank && c.tank->open_top) // splashes thrown out of the tank, removed
+      head << ",lost,mass_lost";
     const std::string header = head.str();
     std::string kept;
     if (resume && fs::exists(file)) {
@@ -122,6 +124,8 @@ public:
       for (int d = 0; d < D; ++d)
         out_ << "," << f[d];
     }
+    if (!s.open_boundary() && s.features().splash_removal)
+      out_ << "," << s.lost() << "," << s.mass_lost();
     if (const OpenBoundary<D> *ob = s.open_boundary()) {
       double mass = 0;
       for (std::size_t i = 0; i < ps.size(); ++i)

@@ -101,6 +101,18 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
     grid_.set_symmetry_plane(Real(c.tank->min[1]));
   }
 
+  if (c.tank && c.tank->open_top && !c.open_boundary) {
+    feat_.splash_removal = true;
+    const double wall = std::ceil(2 * phy_.h / c.dx - 1e-9) * c.dx;
+    for (int d = 0; d < D; ++d) {
+      splash_lo_[d] = c.tank->min[d] - wall;
+      splash_hi_[d] = c.tank->max[d] + wall;
+    }
+    if (D == 3 && c.tank->symmetry_min_y)
+      splash_lo_[1] = c.tank->min[1] - 0.5 * c.dx;
+    lost_ = static_cast<std::uint64_t>(counters.count("lost") ? counters.at("lost") : 0.0);
+    mass_lost_ = counters.count("mass_lost") ? counters.at("mass_lost") : 0.0;
+  }
   if (c.open_boundary) {
     feat_.open_boundary = true;
     ob_.emplace(c, ps_, counters);
@@ -117,7 +129,41 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
 }
 
 template <int D> std::map<std::string, double> Solver<D>::counters() const {
-  return ob_ ? ob_->counters() : std::map<std::string, double>{};
+  if (ob_)
+    return ob_->counters();
+  if (feat_.splash_removal)
+    return {{"lost", double(lost_)}, {"mass_lost", mass_lost_}};
+  return {};
+}
+
+// A closed tank with an open top: fluid thrown over a wall, outside the tank and its walls, is
+// removed and counted (open-boundary scenes do this in OpenBoundary::apply). A non-finite particle
+// is left for the blow-up check to report.
+template <int D> void Solver<D>::remove_splashes() {
+  const std::size_t n = ps_.size();
+  bool any = false;
+  for (std::size_t i = 0; i < n && !any; ++i)
+    any = ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost) && outside_tank(i);
+  if (!any)
+    return;
+  keep_.assign(n, 1);
+  for (std::size_t i = 0; i < n; ++i)
+    if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost) && outside_tank(i)) {
+      keep_[i] = 0;
+      ++lost_;
+      mass_lost_ += ps_.mass[i];
+    }
+  ps_.compact(keep_);
+}
+
+template <int D> bool Solver<D>::outside_tank(std::size_t i) const {
+  bool out = false, finite = true;
+  for (int d = 0; d < D; ++d) {
+    const Real x = ps_.pos[d][i];
+    finite = finite && std::isfinite(x);
+    out = out || x < splash_lo_[d] || (d < D - 1 && x > splash_hi_[d]);
+  }
+  return out && finite;
 }
 
 template <int D> std::size_t Solver<D>::fluid_count() const {
@@ -222,6 +268,8 @@ template <int D> double Solver<D>::advance(double dt_max) {
   }
   if (ob_ && ob_->apply(ps_, t_))
     ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields
+  if (feat_.splash_removal)
+    remove_splashes();
   return dt;
 }
 

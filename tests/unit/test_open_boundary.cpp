@@ -91,7 +91,8 @@ TEST(OpenBoundary, SceneWithoutOpenBoundaryRunsNone) {
   sph::Solver<2> s(c, geom::fill_box_scene<2>(c, nullptr));
   EXPECT_FALSE(s.features().open_boundary);
   EXPECT_EQ(s.open_boundary(), nullptr);
-  EXPECT_TRUE(s.counters().empty());
+  EXPECT_EQ(s.counters().count("mass_in"), 0u);
+  EXPECT_TRUE(s.features().splash_removal); // an open-topped closed tank removes splashes
 }
 
 TEST(OpenBoundary, BuffersMarkedByTheFill) {

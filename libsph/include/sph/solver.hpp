@@ -2,6 +2,7 @@
 // side as an ordered list of passes, and the time integrators (RK4 and a 2-stage symplectic).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <optional>
@@ -33,6 +34,7 @@ struct SceneFeatures {
   bool laminar_viscosity = false;
   bool open_boundary = false;  // inflow/outflow buffers (Section 2.3)
   bool symmetry_plane = false; // half ship: mirror images across y = tank.min.y
+  bool splash_removal = false; // closed, open-topped tank: fluid thrown out of it is removed
 };
 
 template <int D> class Solver {
@@ -44,6 +46,9 @@ public:
 
   /// Running totals that a snapshot must carry for a bit-for-bit restart.
   std::map<std::string, double> counters() const;
+  /// Fluid particles thrown out of a closed, open-topped tank and removed (count, mass [kg]).
+  std::uint64_t lost() const { return ob_ ? ob_->totals().lost : lost_; }
+  double mass_lost() const { return ob_ ? ob_->totals().mass_lost : mass_lost_; }
   /// The open boundaries, or nullptr in a scene without them.
   const OpenBoundary<D> *open_boundary() const { return ob_ ? &*ob_ : nullptr; }
 
@@ -79,6 +84,8 @@ private:
   void check_finite() const;
   void step_rk4(double dt);
   void step_symplectic(double dt);
+  void remove_splashes();
+  bool outside_tank(std::size_t i) const;
 
   Case case_;
   Physics phy_;
@@ -91,6 +98,10 @@ private:
   std::vector<bool> body_no_slip_;
   RateBounds bounds_;
   std::optional<OpenBoundary<D>> ob_;
+  std::array<double, D> splash_lo_{}, splash_hi_{}; // outside: left the tank (splash_removal)
+  std::uint64_t lost_ = 0;
+  double mass_lost_ = 0;
+  std::vector<std::uint8_t> keep_;
   double t_ = 0, dt_ = 0;
   std::int64_t step_ = 0;
 };
