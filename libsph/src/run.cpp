@@ -45,7 +45,7 @@ public:
     if (c.hull) // pressure force on the hull [N] (the half hull in a half-ship scene)
       head << (D == 3 ? ",force_hull_x,force_hull_y,force_hull_z" : ",force_hull_x,force_hull_z");
     if (c.open_boundary) // Section 2.3: mass in the tank and through the buffers [kg]
-      head << ",mass_fluid,mass_in,mass_out,mass_removed,mass_lost,lost";
+      head << ",mass_fluid,mass_tank,mass_in,mass_out,mass_removed,mass_lost,lost";
     else if (c.tank && c.tank->open_top) // splashes thrown out of the tank, removed
       head << ",lost,mass_lost";
     const std::string header = head.str();
@@ -127,13 +127,24 @@ public:
     if (!s.open_boundary() && s.features().splash_removal)
       out_ << "," << s.lost() << "," << s.mass_lost();
     if (const OpenBoundary<D> *ob = s.open_boundary()) {
-      double mass = 0;
-      for (std::size_t i = 0; i < ps.size(); ++i)
+      // mass_fluid: the fluid particles'. mass_tank: the water between the buffers, each particle
+      // weighted by the share of its lattice cell inside [x_in1, x_out0] (ramps of width dx at
+      // both ends), so that a layer crossing into a buffer does not make it jump.
+      double mass = 0, tank = 0;
+      const double dx = c_.dx, a = ob->inflow_end(), b = ob->outflow_start();
+      for (std::size_t i = 0; i < ps.size(); ++i) {
         if (ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid))
           mass += ps.mass[i];
+        if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
+          continue;
+        const double x = ps.pos[0][i];
+        const double w =
+            std::clamp((x - a) / dx + 0.5, 0.0, 1.0) * std::clamp((b - x) / dx + 0.5, 0.0, 1.0);
+        tank += w * ps.mass[i];
+      }
       const OpenBoundaryTotals &t = ob->totals();
-      out_ << "," << mass << "," << t.mass_in << "," << t.mass_out << "," << t.mass_removed << ","
-           << t.mass_lost << "," << t.lost;
+      out_ << "," << mass << "," << tank << "," << t.mass_in << "," << t.mass_out << ","
+           << t.mass_removed << "," << t.mass_lost << "," << t.lost;
     }
     out_ << "\n";
     out_.flush();

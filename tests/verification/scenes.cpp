@@ -232,7 +232,7 @@ Result uniform_stream(int dim, int n, const Variant &v, const fs::path &work) {
   });
   Result res = base(name, r, n, v);
   const auto mon = read_csv(r.dir / "monitors.csv");
-  const auto t = column(mon, "time"), mass = column(mon, "mass_fluid"),
+  const auto t = column(mon, "time"), mass = column(mon, "mass_tank"),
              m_in = column(mon, "mass_in"), m_out = column(mon, "mass_out"),
              lost = column(mon, "lost");
   const double ramp = r.c.open_boundary->ramp_time, level = r.c.open_boundary->water_level;
@@ -245,10 +245,10 @@ Result uniform_stream(int dim, int n, const Variant &v, const fs::path &work) {
   const std::size_t k1 = t.size() - 1;
   const double flux_in = (m_in[k1] - m_in[k0]) / (t[k1] - t[k0]);
   const double flux_out = (m_out[k1] - m_out[k0]) / (t[k1] - t[k0]);
-  // The fluid mass moves in steps of whole particles: a buffer converts a lattice layer at a time,
-  // so the instantaneous mass swings by up to one layer (dx / L of the tank) between the two
-  // conversions. The drift is the time-averaged mass against the initial one; the swing is
-  // reported beside it.
+  // The water between the buffers, each particle weighted by the share of its cell inside (the
+  // fluid particles' own mass moves in whole layers as the buffers convert them, and a lattice
+  // sampled at the monitor interval can show a steady offset of up to one layer). The drift is
+  // the time-averaged mass against the initial one; the largest instantaneous one beside it.
   double mass_dev = 0, mass_swing = 0, eta_dev = 0, mass_mean = 0;
   for (std::size_t k = k0; k <= k1; ++k) {
     mass_swing = std::max(mass_swing, std::abs(mass[k] - mass[0]) / mass[0]);
