@@ -21,7 +21,7 @@ double counter(const std::map<std::string, double> &m, const char *key, double f
 template <int D>
 OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
                               const std::map<std::string, double> &counters)
-    : U_(c.open_boundary->velocity), ramp_(c.open_boundary->ramp_time), dx_(c.dx) {
+    : U_(c.open_boundary->velocity), ramp_(c.open_boundary->ramp_time), dx_(c.dx), exit_(c) {
   const OpenBoundarySpec &ob = *c.open_boundary;
   const TankSpec &tank = *c.tank;
   x_in0_ = tank.min[0];
@@ -29,18 +29,10 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   x_out1_ = tank.max[0];
   x_out0_ = x_out1_ - ob.outflow_length;
 
-  // Outside the tank and its walls a particle has left the domain. Upwards there is no limit
-  // (gravity brings a splash back); upstream, one spacing beyond the inflow face.
-  const double h = c.h_over_dx * c.dx;
-  const double wall = std::ceil(2 * h / c.dx - 1e-9) * c.dx;
-  for (int d = 0; d < D; ++d) {
-    lo_[d] = tank.min[d] - wall;
-    hi_[d] = d == D - 1 ? std::numeric_limits<double>::infinity() : tank.max[d] + wall;
-  }
-  lo_[0] = x_in0_ - dx_;
-  hi_[0] = std::numeric_limits<double>::infinity(); // the outflow removes at x_out1
-  if (D == 3 && tank.symmetry_min_y)
-    lo_[1] = tank.min[1] - 0.5 * c.dx; // the mirror keeps particles on their side
+  // Upstream, a particle has left one spacing beyond the inflow face; downstream the outflow
+  // removes it at x_out1.
+  exit_.lo[0] = x_in0_ - dx_;
+  exit_.hi[0] = std::numeric_limits<double>::infinity();
 
   // The sites of one inflow layer: the transverse positions of the upstream-most inflow layer
   // (the lattice of kcs-prep, or a copy of it after a restart), below the still-water level.
@@ -92,6 +84,17 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   tot_.lost = static_cast<std::uint64_t>(counter(counters, "lost", 0));
 }
 
+template <int D> TankExit<D>::TankExit(const Case &c) {
+  const TankSpec &tank = *c.tank;
+  const double wall = std::ceil(2 * c.h_over_dx - 1e-9) * c.dx; // the ghost layers
+  for (int d = 0; d < D; ++d) {
+    lo[d] = tank.min[d] - wall;
+    hi[d] = d == D - 1 ? std::numeric_limits<double>::infinity() : tank.max[d] + wall;
+  }
+  if (D == 3 && tank.symmetry_min_y)
+    lo[1] = tank.min[1] - 0.5 * c.dx; // the mirror keeps particles on their side
+}
+
 template <int D> double OpenBoundary<D>::stream_velocity(double t) const {
   if (ramp_ <= 0 || t >= ramp_)
     return U_;
@@ -121,19 +124,11 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
   keep_.assign(n, 1);
   bool removed = false;
   double x_up = std::numeric_limits<double>::infinity();
-  auto outside = [&](std::size_t i) {
-    bool out = false, finite = true;
-    for (int d = 0; d < D; ++d) {
-      finite = finite && std::isfinite(ps.pos[d][i]);
-      out = out || ps.pos[d][i] < lo_[d] || ps.pos[d][i] > hi_[d];
-    }
-    return out && finite; // a non-finite particle is left for the blow-up check to report
-  };
   for (std::size_t i = 0; i < n; ++i) {
     std::uint8_t &k = ps.kind[i];
     if (k == static_cast<std::uint8_t>(Kind::ghost))
       continue;
-    if (outside(i)) {
+    if (exit_.outside(ps, i)) {
       keep_[i] = 0;
       removed = true;
       tot_.mass_lost += ps.mass[i];
@@ -199,6 +194,8 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
   return removed || added;
 }
 
+template struct TankExit<2>;
+template struct TankExit<3>;
 template class OpenBoundary<2>;
 template class OpenBoundary<3>;
 

@@ -103,13 +103,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
 
   if (c.tank && c.tank->open_top && !c.open_boundary) {
     feat_.splash_removal = true;
-    const double wall = std::ceil(2 * phy_.h / c.dx - 1e-9) * c.dx;
-    for (int d = 0; d < D; ++d) {
-      splash_lo_[d] = c.tank->min[d] - wall;
-      splash_hi_[d] = c.tank->max[d] + wall;
-    }
-    if (D == 3 && c.tank->symmetry_min_y)
-      splash_lo_[1] = c.tank->min[1] - 0.5 * c.dx;
+    splash_exit_.emplace(c);
     lost_ = static_cast<std::uint64_t>(counters.count("lost") ? counters.at("lost") : 0.0);
     mass_lost_ = counters.count("mass_lost") ? counters.at("mass_lost") : 0.0;
   }
@@ -143,27 +137,17 @@ template <int D> void Solver<D>::remove_splashes() {
   const std::size_t n = ps_.size();
   bool any = false;
   for (std::size_t i = 0; i < n && !any; ++i)
-    any = ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost) && outside_tank(i);
+    any = ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost) && splash_exit_->outside(ps_, i);
   if (!any)
     return;
   keep_.assign(n, 1);
   for (std::size_t i = 0; i < n; ++i)
-    if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost) && outside_tank(i)) {
+    if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::ghost) && splash_exit_->outside(ps_, i)) {
       keep_[i] = 0;
       ++lost_;
       mass_lost_ += ps_.mass[i];
     }
   ps_.compact(keep_);
-}
-
-template <int D> bool Solver<D>::outside_tank(std::size_t i) const {
-  bool out = false, finite = true;
-  for (int d = 0; d < D; ++d) {
-    const Real x = ps_.pos[d][i];
-    finite = finite && std::isfinite(x);
-    out = out || x < splash_lo_[d] || (d < D - 1 && x > splash_hi_[d]);
-  }
-  return out && finite;
 }
 
 template <int D> std::size_t Solver<D>::fluid_count() const {

@@ -21,6 +21,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -30,6 +31,23 @@
 #include "sph/particles.hpp"
 
 namespace sph {
+
+/// The box outside which a fluid-like particle has left the tank: the tank with its wall layers
+/// (2h thick), no limit upwards (gravity brings a splash back), half a spacing beyond a
+/// symmetry plane. Shared by the open boundaries and the splash removal of closed tanks.
+template <int D> struct TankExit {
+  std::array<double, D> lo{}, hi{};
+  explicit TankExit(const Case &c);
+  /// True for a finite particle outside the box (a non-finite one is left for the blow-up check).
+  bool outside(const ParticleStore<D> &ps, std::size_t i) const {
+    bool out = false, finite = true;
+    for (int d = 0; d < D; ++d) {
+      finite = finite && std::isfinite(ps.pos[d][i]);
+      out = out || ps.pos[d][i] < lo[d] || ps.pos[d][i] > hi[d];
+    }
+    return out && finite;
+  }
+};
 
 /// Running totals of the open boundaries [kg] and particle counts.
 struct OpenBoundaryTotals {
@@ -71,8 +89,8 @@ private:
   double U_, ramp_, dx_;
   double x_in0_, x_in1_, x_out0_, x_out1_;
   double rho0_ = 0, rho0_g_ = 0, inv_c02_ = 0, level_ = 0; // hydrostatic state of the buffers
-  std::array<double, D> lo_, hi_; // outside this box a particle has left the tank
-  std::vector<Site> layer_;       // the sites of one inflow layer
+  TankExit<D> exit_;        // outside it a particle has left the tank
+  std::vector<Site> layer_; // the sites of one inflow layer
   double t_applied_ = -1;
   std::uint32_t next_id_ = 0;
   OpenBoundaryTotals tot_;

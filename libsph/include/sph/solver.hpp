@@ -85,7 +85,6 @@ private:
   void step_rk4(double dt);
   void step_symplectic(double dt);
   void remove_splashes();
-  bool outside_tank(std::size_t i) const;
 
   Case case_;
   Physics phy_;
@@ -98,7 +97,7 @@ private:
   std::vector<bool> body_no_slip_;
   RateBounds bounds_;
   std::optional<OpenBoundary<D>> ob_;
-  std::array<double, D> splash_lo_{}, splash_hi_{}; // outside: left the tank (splash_removal)
+  std::optional<TankExit<D>> splash_exit_; // closed, open-topped tank (splash_removal)
   std::uint64_t lost_ = 0;
   double mass_lost_ = 0;
   std::vector<std::uint8_t> keep_;
