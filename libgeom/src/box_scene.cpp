@@ -30,6 +30,35 @@ template <int D> double block_top(const sph::FluidBlockSpec &b, const double *x)
   return top;
 }
 
+/// Distance of x from the axis of a cylinder obstacle (in the x-vertical plane).
+template <int D> double cylinder_distance(const sph::ObstacleSpec &o, const double *x) {
+  const double ex = x[0] - 0.5 * (o.min[0] + o.max[0]);
+  const double ez = x[D - 1] - 0.5 * (o.min[D - 1] + o.max[D - 1]);
+  return std::hypot(ex, ez);
+}
+
+/// Fluid sites within dx/2 of a curved solid's surface are pushed out to dx/2 along its normal
+/// (as next to the hull): a site nearer would sit on top of the wall's first ghost layer.
+template <int D>
+void push_off_cylinders(const Case &c, double dx, double *x, std::array<Real, D> &xr) {
+  for (const sph::ObstacleSpec &o : c.obstacles) {
+    if (o.shape != sph::ObstacleShape::cylinder)
+      continue;
+    if constexpr (D == 3)
+      if (!(x[1] > o.min[1] && x[1] < o.max[1]))
+        continue;
+    const double radius = 0.5 * (o.max[0] - o.min[0]), r = cylinder_distance<D>(o, x);
+    if (r >= radius + 0.5 * dx || r < radius || !(r > 0))
+      continue;
+    const double s = (radius + 0.5 * dx) / r;
+    const double cx = 0.5 * (o.min[0] + o.max[0]), cz = 0.5 * (o.min[D - 1] + o.max[D - 1]);
+    x[0] = cx + s * (x[0] - cx);
+    x[D - 1] = cz + s * (x[D - 1] - cz);
+    xr[0] = Real(x[0]);
+    xr[D - 1] = Real(x[D - 1]);
+  }
+}
+
 } // namespace
 
 template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *report) {
@@ -99,15 +128,26 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
                    (D == 3 && c.tank->symmetry_min_y && x[1] < c.tank->min[1]));
     int obstacle = -1;
     bool obstacle_shell = false;
-    for (std::size_t o = 0; o < c.obstacles.size() && obstacle < 0; ++o)
-      if (inside<D>(c.obstacles[o].min, c.obstacles[o].max, x)) {
-        obstacle = static_cast<int>(o);
-        // Only the layers within the kernel support of the obstacle's faces are needed.
-        double depth = 1e300;
+    for (std::size_t o = 0; o < c.obstacles.size() && obstacle < 0; ++o) {
+      const sph::ObstacleSpec &ob = c.obstacles[o];
+      if (!inside<D>(ob.min, ob.max, x))
+        continue;
+      // Depth below the solid's surface; only the layers within the kernel support are needed.
+      double depth = 1e300;
+      if (ob.shape == sph::ObstacleShape::cylinder) {
+        const double r = cylinder_distance<D>(ob, x);
+        if (r >= 0.5 * (ob.max[0] - ob.min[0]))
+          continue; // in the box, outside the circle: fluid
+        depth = 0.5 * (ob.max[0] - ob.min[0]) - r;
+        if constexpr (D == 3) // the end faces of the cylinder
+          depth = std::min({depth, x[1] - ob.min[1], ob.max[1] - x[1]});
+      } else {
         for (int d = 0; d < D; ++d)
-          depth = std::min({depth, x[d] - c.obstacles[o].min[d], c.obstacles[o].max[d] - x[d]});
-        obstacle_shell = depth < layers * dx;
+          depth = std::min({depth, x[d] - ob.min[d], ob.max[d] - x[d]});
       }
+      obstacle = static_cast<int>(o);
+      obstacle_shell = depth < layers * dx;
+    }
     // Lattice sites above an open top (the tank height need not be a whole number of dx) are
     // air, not wall.
     const bool above_open_top = c.tank && c.tank->open_top && x[D - 1] > c.tank->max[D - 1];
@@ -135,6 +175,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
         fluid = fluid || in;
       }
       if (fluid) {
+        push_off_cylinders<D>(c, dx, x, xr);
         const double p = hydrostatic(x);
         const Real rho = Real(rho0 + p / (c0 * c0));
         Kind kind = Kind::fluid;

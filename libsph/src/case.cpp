@@ -481,6 +481,10 @@ void check_hull(Ctx &ctx, const toml::table &tbl, const std::string &path, HullS
 
 // Rules between [open_boundary], [geometry] and [numerics] (read before it).
 void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) {
+  if (c.background_pressure > 0 && (!c.tank || c.tank->open_top))
+    ctx.fail(child(*tbl.get("fluid")->as_table(), "background_pressure").source(),
+             "fluid.background_pressure",
+             "needs a closed tank ([geometry.tank] open_top = false): a free surface has p = 0");
   if (!c.open_boundary)
     return;
   const toml::table &ob = *tbl.get("open_boundary")->as_table();
@@ -489,6 +493,15 @@ void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) 
     ctx.fail(ob.source(), "open_boundary",
              "needs a [geometry.tank]: the buffers are slabs at its two x faces");
   const TankSpec &tank = *c.tank;
+  // A no-slip wall meets the uniform inflow at a corner the model cannot resolve: the rigid
+  // buffer pushes the fluid at rest on the wall through it (measured: a 2D channel at Re = 10
+  // lost a third of its particles into the walls within 12 s). No-slip solids inside the tank
+  // (a cylinder, the hull) are fine.
+  if (tank.slip == Slip::no_slip)
+    ctx.fail(child(*tbl.get("geometry")->as_table()->get("tank")->as_table(), "slip").source(),
+             "geometry.tank.slip",
+             "a no-slip tank cannot have open boundaries (the uniform inflow would push the fluid "
+             "at rest on the walls through them); use slip = \"free-slip\"");
   const double support = 2.0 * c.h_over_dx * c.dx;
   for (const char *key : {"inflow_length", "outflow_length"}) {
     const double len =
@@ -511,6 +524,21 @@ void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) 
 
 const std::vector<std::pair<std::string_view, Slip>> slips = {{"no-slip", Slip::no_slip},
                                                               {"free-slip", Slip::free_slip}};
+const std::vector<std::pair<std::string_view, ObstacleShape>> obstacle_shapes = {
+    {"box", ObstacleShape::box}, {"cylinder", ObstacleShape::cylinder}};
+
+void check_obstacle(Ctx &ctx, const toml::table &tbl, const std::string &path, ObstacleSpec &o) {
+  check_box(ctx, tbl, path, o);
+  if (o.shape != ObstacleShape::cylinder)
+    return;
+  // The circle lies in the plane of x and the vertical: its bounding square there.
+  const int v = vertical(ctx.dimension);
+  const double dx = o.max[0] - o.min[0], dz = o.max[v] - o.min[v];
+  if (std::abs(dx - dz) > 1e-9 * std::max(dx, dz))
+    ctx.fail(child(tbl, "max").source(), join(path, "max"),
+             "a cylinder's box must be square in x and " + axis(ctx.dimension, v) +
+                 " (its diameter), got " + fmt(dx) + " by " + fmt(dz) + " m");
+}
 
 const Schema<Case> &case_schema() {
   using R = Need;
@@ -527,6 +555,7 @@ const Schema<Case> &case_schema() {
       {"sound_speed_factor", R::optional, number(&Case::sound_speed_factor, positive)},
       {"sound_speed", R::optional, optional_number(&Case::sound_speed, positive)},
       {"kinematic_viscosity", R::optional, number(&Case::kinematic_viscosity, non_negative)},
+      {"background_pressure", R::optional, number(&Case::background_pressure, non_negative)},
   }};
   static const Schema<TankSpec> tank{
       {
@@ -552,9 +581,10 @@ const Schema<Case> &case_schema() {
           {"name", R::optional, name(&ObstacleSpec::name)},
           {"min", R::required, point(&ObstacleSpec::min)},
           {"max", R::required, point(&ObstacleSpec::max)},
+          {"shape", R::optional, choice(&ObstacleSpec::shape, obstacle_shapes)},
           {"slip", R::optional, choice(&ObstacleSpec::slip, slips)},
       },
-      check_box<ObstacleSpec>};
+      check_obstacle};
   static const Schema<HullSpec> hull{
       {
           {"file", R::required,

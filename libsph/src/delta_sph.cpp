@@ -179,14 +179,14 @@ double smallest_eigenvalue_sym3(const std::array<double, 6> &m) {
 }
 
 template <int D> void equation_of_state(ParticleStore<D> &ps, const Physics &phy) {
-  const Real c2 = Real(phy.c0 * phy.c0), rho0 = Real(phy.rho0);
+  const Real c2 = Real(phy.c0 * phy.c0), rho0 = Real(phy.rho0), pb = Real(phy.p_background);
   const std::size_t n = ps.size();
   const std::uint8_t *kind = ps.kind.data();
   const Real *rho = ps.rho.data();
   Real *p = ps.p.data();
 #pragma omp parallel for simd schedule(static)
   for (std::size_t i = 0; i < n; ++i)
-    p[i] = kind[i] != static_cast<std::uint8_t>(Kind::ghost) ? c2 * (rho[i] - rho0) : p[i];
+    p[i] = kind[i] != static_cast<std::uint8_t>(Kind::ghost) ? c2 * (rho[i] - rho0) + pb : p[i];
 }
 
 template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool> &body_no_slip) {
@@ -209,6 +209,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
   Real *p = ps.p.data();
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Real rho0 = Real(phy.rho0), inv_c2 = Real(1.0 / (phy.c0 * phy.c0));
+  const Real pb = Real(phy.p_background);
   const Real s2 = kernel.support2, a = kernel.a;
   const bool no_slip = phy.no_slip;
   const Real *vw = ps.visc_weight.data();
@@ -219,7 +220,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     };
     auto set_ghost = [&](std::uint32_t i, Real pg, Real ux, Real uy, Real uz) {
       p[i] = pg;
-      ps.rho[i] = rho0 + pg * inv_c2;
+      ps.rho[i] = rho0 + (pg - pb) * inv_c2;
       if (no_slip && vw[i] > Real(0)) {
         ps.vel[0][i] = ux;
         ps.vel[1][i] = uy;
@@ -234,7 +235,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     if (!grid.fluid_in_reach(cell)) {
       for (std::uint32_t i = cr.begin; i < cr.end; ++i)
         if (is_ghost(i))
-          set_ghost(i, 0, 0, 0, 0);
+          set_ghost(i, pb, 0, 0, 0);
       return;
     }
     // Only fluid-like particles enter the Shepard sums: the pack holds only them.
@@ -279,7 +280,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
         set_ghost(i, (sp + gx * srx + gy * sry + gz * srz) * inv, -sux * inv, -suy * inv,
                   -suz * inv);
       } else {
-        set_ghost(i, 0, 0, 0, 0);
+        set_ghost(i, pb, 0, 0, 0);
       }
     }
   });
@@ -497,9 +498,13 @@ void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC
   });
 }
 
-template <int D>
-RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
-                               const WendlandC2<D> &kernel, const Physics &phy) {
+// Laminar: with the viscous term of Morris et al. (1997),
+//   a_i += sum_j m_j (mu_i + mu_j) / (rho_i rho_j) (r_ij . grad_i W_ij) / (r_ij^2 + eta^2) u_ij,
+// mu = rho nu, between fluid particles and with no-slip ghosts (their velocity 2 u_w - u~).
+// A template argument, so that inviscid scenes run the loop without it.
+template <int D, bool Laminar>
+RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &grid,
+                                    const WendlandC2<D> &kernel, const Physics &phy) {
   const Sources<D> src(ps, grid);
   const Real *const *X = src.X, *const *U = src.U, *const *G = src.G;
   const Real *rho = src.rho, *p = src.p;
@@ -507,6 +512,7 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   const Real diff_coef = Real(phy.delta * phy.c0 * phy.h);            // delta c0 h, Eq. 4
   const Real visc_coef = Real(phy.alpha * phy.c0 * phy.h * phy.rho0); // alpha c0 h rho0, Eq. 5
   const Real eta2 = Real(0.01) * h * h;
+  const Real nu = Real(phy.nu);
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
   const bool no_tension = !phy.wall_tension;
@@ -552,7 +558,8 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
       // particle when walls carry no tension).
       const Real surf = no_tension || (treat && ps.surface[i]) ? Real(1) : Real(0);
       Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
-#pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz)
+      Real lx = 0, ly = 0, lz = 0; // Morris viscous sums
+#pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz, lx, ly, lz)
       for (std::ptrdiff_t j = 0; j < np; ++j) {
         const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji
         Real r2 = rx * rx + ry * ry, rz = 0;
@@ -588,13 +595,21 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
           pz += kp * rz;
           vz += kv * rz;
         }
+        if constexpr (Laminar) {
+          // F V_j (rho_i + rho_j) r^2 / (r^2 + eta^2), times u_j - u_i below.
+          const Real kl = fv * (ri + rhoj[j]) * r2 / (r2 + eta2_l) * wvj[j];
+          lx += kl * (u0[j] - uxi);
+          ly += kl * (u1[j] - uyi);
+          if constexpr (D == 3)
+            lz += kl * (u2[j] - uzi);
+        }
       }
       const Real inv_rho = Real(1) / ri;
       ps.drho[i] = ri * cont - diff_coef * diff;
-      ps.acc[0][i] = (px - visc_coef * vx) * inv_rho + gx;
-      ps.acc[1][i] = (py - visc_coef * vy) * inv_rho + gy;
+      ps.acc[0][i] = (px - visc_coef * vx - nu * lx) * inv_rho + gx;
+      ps.acc[1][i] = (py - visc_coef * vy - nu * ly) * inv_rho + gy;
       if constexpr (D == 3)
-        ps.acc[2][i] = (pz - visc_coef * vz) * inv_rho + gz;
+        ps.acc[2][i] = (pz - visc_coef * vz - nu * lz) * inv_rho + gz;
     }
   });
 
@@ -616,6 +631,13 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
   rb.max_speed = std::sqrt(ms);
   rb.max_acc = std::sqrt(ma);
   return rb;
+}
+
+template <int D>
+RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
+                               const WendlandC2<D> &kernel, const Physics &phy) {
+  return phy.nu > 0 ? continuity_momentum_pass<D, true>(ps, grid, kernel, phy)
+                    : continuity_momentum_pass<D, false>(ps, grid, kernel, phy);
 }
 
 #define SPH_INSTANTIATE(D)                                                                         \

@@ -44,14 +44,16 @@ double probe_pressure(const ParticleStore<D> &ps, const CellGrid<D> &grid,
 }
 
 template <int D>
-std::array<double, D> body_pressure_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
-                                          const WendlandC2<D> &kernel, std::uint8_t body,
-                                          bool eq6) {
+BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                        const WendlandC2<D> &kernel, const Physics &phy, std::uint8_t body,
+                        bool eq6) {
   // Serial, in store order: the log is the same bits at any thread count.
-  std::array<double, D> f{};
+  BodyForce<D> f{};
   const bool mirror = D == 3 && grid.has_symmetry_plane();
   const Real y0 = grid.symmetry_plane();
   const bool surface = eq6 && !ps.surface.empty();
+  const double visc_coef = phy.alpha * phy.c0 * phy.h * phy.rho0; // Eq. 5
+  const double eta2 = 0.01 * phy.h * phy.h;
   for (std::size_t g = 0; g < ps.size(); ++g) {
     if (ps.kind[g] != static_cast<std::uint8_t>(Kind::ghost) || ps.body[g] != body)
       continue;
@@ -61,29 +63,42 @@ std::array<double, D> body_pressure_force(const ParticleStore<D> &ps, const Cell
     IndexRange rows[CellGrid<D>::rows];
     const int nr = grid.neighbour_rows_of_point(xg, rows);
     const double vg = double(ps.mass[g]) / ps.rho[g];
+    const bool viscous = ps.visc_weight.size() == ps.size() && ps.visc_weight[g] > 0;
     const int sweeps = mirror && xg[1] - y0 < kernel.support ? 2 : 1;
     for (int sweep = 0; sweep < sweeps; ++sweep)
       for (int r = 0; r < nr; ++r)
         for (std::uint32_t i = rows[r].begin; i < rows[r].end; ++i) {
           if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
             continue;
-          std::array<Real, D> d; // r_i - r_g
-          Real r2 = 0;
+          std::array<double, D> d, du; // r_i - r_g, u_g - u_i
+          double r2 = 0, du_d = 0;
           for (int c = 0; c < D; ++c) {
-            const Real xi = c == 1 && sweep == 1 ? Real(2) * y0 - ps.pos[c][i] : ps.pos[c][i];
-            d[c] = xi - xg[c];
+            const bool flip = c == 1 && sweep == 1;
+            const Real xi = flip ? Real(2) * y0 - ps.pos[c][i] : ps.pos[c][i];
+            d[c] = double(xi) - xg[c];
             r2 += d[c] * d[c];
+            du[c] = double(ps.vel[c][g]) - (flip ? -1.0 : 1.0) * ps.vel[c][i];
+            du_d += du[c] * d[c];
           }
           if (!(r2 < kernel.support2))
             continue;
           double psum = double(ps.p[i]) + ps.p[g];
           if (surface && ps.surface[i] && psum < 0)
-            psum = 0; // Eq. 6
-          const double k = vg * ps.mass[i] / ps.rho[i] * psum * kernel.F(r2);
+            psum = 0;                                                         // Eq. 6
+          const double vv = vg * ps.mass[i] / ps.rho[i] * kernel.F(Real(r2)); // V_g V_i F
           for (int c = 0; c < D; ++c)
-            f[c] += k * d[c];
+            f.pressure[c] += vv * psum * d[c];
+          if (!viscous)
+            continue;
+          // Minus the fluid's share of Eq. 5 (pi_ig, with r_gi = -d) and of the Morris term.
+          const double pi = -du_d / (r2 + eta2);
+          const double morris = phy.nu * (double(ps.rho[i]) + ps.rho[g]) * r2 / (r2 + eta2);
+          for (int c = 0; c < D; ++c)
+            f.viscous[c] += vv * (-visc_coef * pi * d[c] + morris * du[c]);
         }
   }
+  for (int c = 0; c < D; ++c)
+    f.total[c] = f.pressure[c] + f.viscous[c];
   return f;
 }
 
@@ -129,8 +144,8 @@ template <int D> double front_position(const ParticleStore<D> &ps) {
 }
 
 #define SPH_INSTANTIATE(D)                                                                         \
-  template std::array<double, D> body_pressure_force<D>(                                           \
-      const ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &, std::uint8_t, bool);   \
+  template BodyForce<D> body_force<D>(const ParticleStore<D> &, const CellGrid<D> &,               \
+                                      const WendlandC2<D> &, const Physics &, std::uint8_t, bool); \
   template double probe_pressure<D>(const ParticleStore<D> &, const CellGrid<D> &,                 \
                                     const WendlandC2<D> &, const Physics &,                        \
                                     const std::array<Real, D> &);                                  \

@@ -26,6 +26,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
+/// The solids whose force is logged, as (body index, name): the obstacles and the hull.
+std::vector<std::pair<std::uint8_t, std::string>> bodies(const Case &c) {
+  std::vector<std::pair<std::uint8_t, std::string>> b;
+  for (std::size_t k = 0; k < c.obstacles.size(); ++k)
+    b.emplace_back(std::uint8_t(2 + k), c.obstacles[k].name.empty()
+                                            ? "obstacle" + std::to_string(k + 1)
+                                            : c.obstacles[k].name);
+  if (c.hull)
+    b.emplace_back(std::uint8_t(2 + c.obstacles.size()), "hull");
+  return b;
+}
+
 /// Appends rows to monitors.csv: time and every probe the case asks for.
 template <int D> class Monitors {
 public:
@@ -42,8 +54,15 @@ public:
       head << ",p_" << p.name;
     for (auto &g : c.wave_gauges)
       head << ",eta_" << g.name;
-    if (c.hull) // pressure force on the hull [N] (the half hull in a half-ship scene)
-      head << (D == 3 ? ",force_hull_x,force_hull_y,force_hull_z" : ",force_hull_x,force_hull_z");
+    // Force of the fluid on each solid [N; N/m in 2D] (the half hull in a half-ship scene):
+    // the total and its viscous part.
+    for (auto &b : bodies(c))
+      for (const char *part : {"force_", "viscous_"})
+        for (int d = 0; d < D; ++d)
+          head << "," << part << b.second << "_"
+               << "xyz"[d == D - 1 ? 2 : d];
+    if (wall_guard_needed(c)) // particles put back out of a wall (see Solver::guard_walls)
+      head << ",reflected";
     if (c.open_boundary) // Section 2.3: mass in the tank and through the buffers [kg]
       head << ",mass_fluid,mass_tank,mass_in,mass_out,mass_removed,mass_lost,lost";
     else if (c.tank && c.tank->open_top) // splashes thrown out of the tank, removed
@@ -117,13 +136,19 @@ public:
         out_ << "," << wave_gauge<D>(ps, s.grid(), s.kernel(), x, zmin, zmax + 2 * c_.dx, c_.dx);
       }
     }
-    if (c_.hull) {
-      const auto f = body_pressure_force<D>(ps, s.grid(), s.kernel(),
-                                            static_cast<std::uint8_t>(2 + c_.obstacles.size()),
-                                            /*eq6=*/false); // the surface flags are a stage old
+    const auto solids = bodies(c_);
+    if (!solids.empty())
+      s.refresh_pressure();
+    for (auto &b : solids) {
+      const BodyForce<D> f = body_force<D>(ps, s.grid(), s.kernel(), s.physics(), b.first,
+                                           /*eq6=*/false); // the surface flags are a stage old
       for (int d = 0; d < D; ++d)
-        out_ << "," << f[d];
+        out_ << "," << f.total[d];
+      for (int d = 0; d < D; ++d)
+        out_ << "," << f.viscous[d];
     }
+    if (s.features().wall_guard)
+      out_ << "," << s.reflected();
     if (!s.open_boundary() && s.features().splash_removal)
       out_ << "," << s.lost() << "," << s.mass_lost();
     if (const OpenBoundary<D> *ob = s.open_boundary()) {

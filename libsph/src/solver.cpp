@@ -23,10 +23,6 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   if (c.dimension != D)
     throw CaseError(c.file.string() + ": scene.dimension is " + std::to_string(c.dimension) +
                     " but the particles are " + std::to_string(D) + "D");
-  if (c.kinematic_viscosity > 0)
-    throw CaseError(c.file.string() +
-                    ": fluid.kinematic_viscosity: the laminar viscosity term is not implemented "
-                    "yet; remove the key (the model is inviscid with the Eq. 5 stabiliser)");
   phy_.rho0 = c.density;
   phy_.c0 = sound_speed(c);
   phy_.h = c.h_over_dx * c.dx;
@@ -34,6 +30,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   phy_.delta = c.delta;
   phy_.alpha = c.alpha;
   phy_.nu = c.kinematic_viscosity;
+  phy_.p_background = c.background_pressure;
   phy_.g = c.gravity;
 
   // What the scene needs, decided once from the case and the particles.
@@ -107,6 +104,11 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
     lost_ = static_cast<std::uint64_t>(counters.count("lost") ? counters.at("lost") : 0.0);
     mass_lost_ = counters.count("mass_lost") ? counters.at("mass_lost") : 0.0;
   }
+  if (wall_guard_needed(c)) {
+    feat_.wall_guard = true;
+    reflected_ =
+        static_cast<std::uint64_t>(counters.count("reflected") ? counters.at("reflected") : 0.0);
+  }
   if (c.open_boundary) {
     feat_.open_boundary = true;
     ob_.emplace(c, ps_, counters);
@@ -123,11 +125,108 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
 }
 
 template <int D> std::map<std::string, double> Solver<D>::counters() const {
+  std::map<std::string, double> m;
   if (ob_)
-    return ob_->counters();
-  if (feat_.splash_removal)
-    return {{"lost", double(lost_)}, {"mass_lost", mass_lost_}};
-  return {};
+    m = ob_->counters();
+  else if (feat_.splash_removal)
+    m = {{"lost", double(lost_)}, {"mass_lost", mass_lost_}};
+  if (feat_.wall_guard)
+    m["reflected"] = double(reflected_);
+  return m;
+}
+
+// The wall guard (see wall_guard_needed): fluid particles beyond a wall face of the tank or inside
+// an obstacle are mirrored back across the face they crossed (the nearest one), and their
+// velocity into the solid is removed. A step moves a particle by far less than dx (the CFL
+// limit), so the nearest face is the one crossed, even for a plate one dx thick.
+template <int D> void Solver<D>::guard_walls() {
+  const Case &c = case_;
+  bool wall_lo[D] = {}, wall_hi[D] = {};
+  double lo[D] = {}, hi[D] = {};
+  if (c.tank)
+    for (int d = 0; d < D; ++d) {
+      lo[d] = c.tank->min[d];
+      hi[d] = c.tank->max[d];
+      const bool open_x = d == 0 && c.open_boundary.has_value();
+      wall_lo[d] = !open_x && !(D == 3 && d == 1 && c.tank->symmetry_min_y);
+      wall_hi[d] = !open_x && !(d == D - 1 && c.tank->open_top);
+    }
+  const std::size_t n = ps_.size();
+  std::uint64_t count = 0;
+#pragma omp parallel for schedule(static) reduction(+ : count)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+      continue;
+    bool moved = false;
+    for (int d = 0; d < D; ++d) {
+      const double x = ps_.pos[d][i];
+      if (wall_lo[d] && x < lo[d]) {
+        ps_.pos[d][i] = Real(2 * lo[d] - x);
+        ps_.vel[d][i] = std::max(ps_.vel[d][i], Real(0));
+        moved = true;
+      } else if (wall_hi[d] && x > hi[d]) {
+        ps_.pos[d][i] = Real(2 * hi[d] - x);
+        ps_.vel[d][i] = std::min(ps_.vel[d][i], Real(0));
+        moved = true;
+      }
+    }
+    for (const ObstacleSpec &o : c.obstacles) {
+      double x[D];
+      bool in = true;
+      for (int d = 0; d < D; ++d) {
+        x[d] = ps_.pos[d][i];
+        in = in && x[d] > o.min[d] && x[d] < o.max[d];
+      }
+      if (!in)
+        continue;
+      // The nearest face of the box (for a cylinder: of its end faces, in 3D).
+      int face_d = -1;
+      double depth = 1e300, face = 0;
+      for (int d = 0; d < D; ++d) {
+        if (o.shape == ObstacleShape::cylinder && d != 1)
+          continue;
+        if (o.shape == ObstacleShape::cylinder && D == 2)
+          continue;
+        if (x[d] - o.min[d] < depth) {
+          depth = x[d] - o.min[d];
+          face_d = d;
+          face = o.min[d];
+        }
+        if (o.max[d] - x[d] < depth) {
+          depth = o.max[d] - x[d];
+          face_d = d;
+          face = o.max[d];
+        }
+      }
+      if (o.shape == ObstacleShape::cylinder) {
+        const double cx = 0.5 * (o.min[0] + o.max[0]), cz = 0.5 * (o.min[D - 1] + o.max[D - 1]);
+        const double R = 0.5 * (o.max[0] - o.min[0]);
+        const double ex = x[0] - cx, ez = x[D - 1] - cz, r = std::hypot(ex, ez);
+        if (!(r < R))
+          continue;
+        if (R - r < depth && r > 0) { // out through the curved face, radially
+          const double s = (2 * R - r) / r, nx = ex / r, nz = ez / r;
+          ps_.pos[0][i] = Real(cx + s * ex);
+          ps_.pos[D - 1][i] = Real(cz + s * ez);
+          const double un = ps_.vel[0][i] * nx + ps_.vel[D - 1][i] * nz;
+          if (un < 0) {
+            ps_.vel[0][i] -= Real(un * nx);
+            ps_.vel[D - 1][i] -= Real(un * nz);
+          }
+          moved = true;
+          continue;
+        }
+      }
+      if (face_d < 0)
+        continue;
+      ps_.pos[face_d][i] = Real(2 * face - x[face_d]);
+      ps_.vel[face_d][i] = face == o.min[face_d] ? std::min(ps_.vel[face_d][i], Real(0))
+                                                 : std::max(ps_.vel[face_d][i], Real(0));
+      moved = true;
+    }
+    count += moved;
+  }
+  reflected_ += count;
 }
 
 // A closed tank with an open top: fluid thrown over a wall, outside the tank and its walls, is
@@ -158,6 +257,12 @@ template <int D> std::size_t Solver<D>::fluid_count() const {
 template <int D> void Solver<D>::refresh() {
   grid_.sort(ps_);
   pair_weights(ps_, body_no_slip_);
+}
+
+template <int D> void Solver<D>::refresh_pressure() {
+  equation_of_state(ps_, phy_);
+  if (feat_.ghosts)
+    ghost_pressure(ps_, grid_, kernel_, phy_);
 }
 
 // The right-hand side, in the paper's order.
@@ -250,6 +355,8 @@ template <int D> double Solver<D>::advance(double dt_max) {
         ps_.vel[1][i] = -ps_.vel[1][i];
       }
   }
+  if (feat_.wall_guard)
+    guard_walls();
   if (ob_ && ob_->apply(ps_, t_))
     ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields
   if (feat_.splash_removal)

@@ -259,3 +259,39 @@ TEST(BoxScene, PartialBlockPressureOnlyBelowBlock) {
 }
 
 } // namespace
+
+namespace {
+
+// A cylinder obstacle: ghosts inside the circle within the kernel support of its surface, fluid
+// outside it, none closer than dx/2 to it, and the ghost ring holding the ring's area.
+TEST(BoxScene, CylinderObstacle) {
+  Scene2D s;
+  s.dx = 0.005;
+  s.tank_x = 0.6;
+  s.tank_z = 0.4;
+  s.fluid_x = 0.6;
+  s.fluid_z = 0.4;
+  const double cx = 0.3, cz = 0.2, R = 0.05;
+  s.obstacle = "[[geometry.obstacle]]\nshape = \"cylinder\"\nmin = [0.25, 0.15]\n"
+               "max = [0.35, 0.25]\n";
+  const sph::Case c = sph::parse_case(case_2d(s), "cyl.toml");
+  const ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  const double support = 2 * c.h_over_dx * c.dx;
+  std::size_t ghosts = 0;
+  double closest_fluid = 1e9;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const double r = std::hypot(ps.pos[0][i] - cx, ps.pos[1][i] - cz);
+    if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost) && ps.body[i] == 2) {
+      ++ghosts;
+      EXPECT_LT(r, R);
+      EXPECT_GT(r, R - support - 1e-9);
+    } else if (ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid)) {
+      closest_fluid = std::min(closest_fluid, r - R);
+    }
+  }
+  EXPECT_NEAR(closest_fluid, 0.5 * s.dx, 1e-6);
+  const double ring = M_PI * (R * R - (R - support) * (R - support)) / (s.dx * s.dx);
+  EXPECT_NEAR(double(ghosts), ring, 0.03 * ring);
+}
+
+} // namespace

@@ -457,3 +457,31 @@ TEST(CaseSoundSpeed, Eq2) {
 }
 
 } // namespace
+
+TEST(CaseErrors, CylinderAndViscousFlowKeys) {
+  // A cylinder obstacle's box is its bounding square in x and the vertical.
+  std::string text = replace(dam2d, "name = \"box\"", "name = \"box\"\nshape = \"cylinder\"");
+  text = replace(text, "max = [2.4, 0.1]", "max = [2.4, 0.2]");
+  expect_error(text, line_of(text, "max = [2.4, 0.2]"), "geometry.obstacle[0].max",
+               "a cylinder's box must be square in x and z");
+  text = replace(text, "min = [2.3, 0]", "min = [2.3, 0.1]");
+  const Case c = sph::parse_case(text, "test.toml");
+  EXPECT_EQ(c.obstacles[0].shape, sph::ObstacleShape::cylinder);
+  text = replace(dam2d, "name = \"box\"", "name = \"box\"\nshape = \"ball\"");
+  expect_error(text, line_of(text, "shape"), "geometry.obstacle[0].shape",
+               "must be 'box' or 'cylinder'");
+  // A background pressure needs a closed tank (the dam break's is open-topped).
+  text = replace(dam2d, "sound_speed_factor = 10",
+                 "sound_speed_factor = 10\nbackground_pressure = 100");
+  expect_error(text, line_of(text, "background_pressure"), "fluid.background_pressure",
+               "needs a closed tank");
+  text = replace(text, "slip = \"no-slip\"", "slip = \"no-slip\"\nopen_top = false");
+  EXPECT_DOUBLE_EQ(sph::parse_case(text, "test.toml").background_pressure, 100.0);
+}
+
+TEST(CaseErrors, NoSlipTankWithOpenBoundaries) {
+  std::string text = dam2d + "[open_boundary]\nvelocity = 1.0\ninflow_length = 0.04\n"
+                             "outflow_length = 0.04\nwater_level = 0.6\n";
+  expect_error(text, line_of(text, "slip = \"no-slip\""), "geometry.tank.slip",
+               "a no-slip tank cannot have open boundaries");
+}

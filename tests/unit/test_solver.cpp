@@ -72,6 +72,7 @@ struct Scene {
   double t_end = 1.0;
   double snapshot_interval = 0;
   std::string numerics_extra;
+  std::string obstacle_extra; // [[geometry.obstacle]] tables
 };
 
 std::string case_text(const Scene &s) {
@@ -84,7 +85,8 @@ std::string case_text(const Scene &s) {
      << "open_top = " << (s.open_top ? "true" : "false") << "\nslip = \"" << s.slip << "\"\n"
      << "[[geometry.fluid]]\nmin = [" << s.fx0 << ", " << s.fz0 << "]\nmax = [" << s.fx1 << ", "
      << s.fz1 << "]\n"
-     << "[numerics]\nintegrator = \"" << s.integrator << "\"\nt_end = " << s.t_end << "\n"
+     << s.obstacle_extra << "[numerics]\nintegrator = \"" << s.integrator
+     << "\"\nt_end = " << s.t_end << "\n"
      << s.numerics_extra;
   if (s.snapshot_interval > 0)
     os << "[output]\nsnapshot_interval = " << s.snapshot_interval << "\n";
@@ -1148,3 +1150,80 @@ TEST(NegativePressure, FluidPairsKeepTension) {
 }
 
 } // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The laminar viscosity term (Morris et al. 1997): on a lattice, nu * Laplacian of the velocity.
+// A linear shear u_x = b z has none; a parabola u_x = a z^2 has nu * 2a everywhere inside.
+
+template <int D> void check_morris(double b, double a, double expected_acc, double tol) {
+  LatticeBlock<D> blk(D == 2 ? 30 : 14, 0.01, 2.0, {0, 0, 0});
+  for (std::size_t i = 0; i < blk.ps.size(); ++i) {
+    const double z = blk.ps.pos[D - 1][i];
+    blk.ps.vel[0][i] = Real(b * z + a * z * z);
+  }
+  sph::pair_weights(blk.ps, std::vector<bool>(4, false));
+  sph::Physics phy;
+  phy.c0 = 10;
+  phy.h = blk.kernel.h;
+  phy.dx = blk.dx;
+  phy.delta = 0;
+  phy.alpha = 0;
+  phy.nu = 1e-3;
+  sph::continuity_momentum(blk.ps, blk.grid, blk.kernel, phy);
+  double worst = 0;
+  std::size_t checked = 0;
+  for (std::size_t i = 0; i < blk.ps.size(); ++i) {
+    if (blk.depth(i) < blk.kernel.support)
+      continue;
+    ++checked;
+    worst = std::max(worst, std::abs(double(blk.ps.acc[0][i]) - expected_acc));
+    for (int d = 1; d < D; ++d)
+      EXPECT_NEAR(blk.ps.acc[d][i], 0.0, 1e-9);
+  }
+  ASSERT_GT(checked, 10u);
+  EXPECT_LE(worst, tol) << D << "D, b = " << b << ", a = " << a;
+}
+
+TEST(LaminarViscosity, LinearShearHasNoViscousForce) {
+  check_morris<2>(2.0, 0, 0.0, 1e-6);
+  check_morris<3>(2.0, 0, 0.0, 1e-6);
+}
+
+TEST(LaminarViscosity, ParabolaGivesTwiceNuA) {
+  // nu * 2a = 1e-3 * 2 * 50 = 0.1 m/s^2. Measured 1.5 % (2D) and 1.1 % (3D) low: the
+  // regulariser eta^2 = 0.01 h^2 weakens the nearest neighbours' share (by 4 % at r = dx = h/2).
+  check_morris<2>(0, 50.0, 0.1, 2e-3);
+  check_morris<3>(0, 50.0, 0.1, 2e-3);
+}
+
+// The wall guard: a fluid particle that a step carried beyond a wall's face, or into an
+// obstacle, is mirrored back with its velocity into the solid removed, and counted.
+TEST(WallGuard, PutsBackAndCounts) {
+  OneThread one;
+  Scene s;
+  s.obstacle_extra = "[[geometry.obstacle]]\nmin = [0.5, 0.0]\nmax = [0.52, 0.3]\n";
+  const sph::Case c = make_case(s);
+  ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  // Two fluid particles heading for the solids: one through the left wall, one into the plate.
+  const std::array<Real, 2> a{Real(0.001), Real(0.3)}, b{Real(0.499), Real(0.1)};
+  const std::size_t ia = ps.add(a, Kind::fluid, 1000, 0, Real(0.1));
+  const std::size_t ib = ps.add(b, Kind::fluid, 1000, 0, Real(0.1));
+  ps.vel[0][ia] = Real(-5);
+  ps.vel[0][ib] = Real(5);
+  const auto id_a = ps.id[ia], id_b = ps.id[ib];
+  Solver<2> solver(c, std::move(ps));
+  EXPECT_TRUE(solver.features().wall_guard);
+  for (int k = 0; k < 20 && solver.reflected() < 2; ++k)
+    solver.advance(1e-3);
+  const auto &q = solver.particles();
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    if (q.id[i] == id_a) {
+      EXPECT_GE(q.pos[0][i], 0.0);
+    }
+    if (q.id[i] == id_b) {
+      EXPECT_LE(q.pos[0][i], 0.5);
+    }
+  }
+  EXPECT_GE(solver.reflected(), 2u);
+  EXPECT_EQ(solver.counters().at("reflected"), double(solver.reflected()));
+}

@@ -120,7 +120,9 @@ struct Ran {
 
 /// Loads cases/<name>/case.toml, applies resolution and variant, fills it, runs it in `dir`.
 Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::path &work,
-              const std::string &tag, const std::function<void(sph::Case &)> &adjust = {}) {
+              const std::string &tag, const std::function<void(sph::Case &)> &adjust = {},
+              const std::function<void(sph::ParticleStore<2> &)> &initial_2d = {},
+              const std::string &suffix = "") {
   Ran r;
   r.c = sph::read_case(source_dir() / "cases" / name / "case.toml");
   r.c.dx = dx;
@@ -129,7 +131,7 @@ Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::pa
   r.c.cfl = 0;
   if (adjust)
     adjust(r.c);
-  r.dir = work / (name + "_" + tag + "_" + v.name());
+  r.dir = work / (name + "_" + tag + "_" + v.name() + suffix);
   fs::remove_all(r.dir);
   fs::create_directories(r.dir);
   if (v.threads > 0)
@@ -142,9 +144,12 @@ Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::pa
   meta.rho0 = r.c.density;
   meta.dimension = r.c.dimension;
   meta.case_name = r.c.name;
-  if (r.c.dimension == 2)
-    sph::write_snapshot(r.dir / "particles.h5", geom::fill_box_scene<2>(r.c, nullptr), meta);
-  else
+  if (r.c.dimension == 2) {
+    sph::ParticleStore<2> ps = geom::fill_box_scene<2>(r.c, nullptr);
+    if (initial_2d)
+      initial_2d(ps);
+    sph::write_snapshot(r.dir / "particles.h5", ps, meta);
+  } else
     sph::write_snapshot(r.dir / "particles.h5", geom::fill_box_scene<3>(r.c, nullptr), meta);
   sph::RunOptions opt;
   opt.out_dir = r.dir;
@@ -282,6 +287,176 @@ Result uniform_stream(int dim, int n, const Variant &v, const fs::path &work) {
                  {"layer_mass_fraction",
                   dx / (r.c.tank->max[0] - r.c.tank->min[0] - r.c.open_boundary->inflow_length -
                         r.c.open_boundary->outflow_length)}};
+  return res;
+}
+
+CylinderForces cylinder_forces(const fs::path &monitors, double rho, double U, double D,
+                               double t_from) {
+  const auto mon = read_csv(monitors);
+  const auto t = column(mon, "time"), fx = column(mon, "force_cylinder_x"),
+             fz = column(mon, "force_cylinder_z"), vx = column(mon, "viscous_cylinder_x");
+  const double q = 0.5 * rho * U * U * D; // dynamic pressure times D (per metre of span)
+  std::vector<double> T, Cd, Cl, Cv;
+  for (std::size_t k = 0; k < t.size(); ++k)
+    if (t[k] >= t_from - 1e-9) {
+      T.push_back(t[k]);
+      Cd.push_back(fx[k] / q);
+      Cl.push_back(fz[k] / q);
+      Cv.push_back(vx[k] / q);
+    }
+  CylinderForces f;
+  if (T.size() < 16)
+    throw std::runtime_error(monitors.string() + ": too few monitor rows after t = " +
+                             std::to_string(t_from) + " s for the force analysis");
+  // Shedding frequency: the peak of the Hann-windowed spectrum of the lift coefficient, searched
+  // on a fine frequency grid (the particle noise in C_l makes zero crossings unreliable).
+  const std::size_t n = T.size();
+  const double span = T.back() - T.front();
+  double cl_mean = 0;
+  for (double c : Cl)
+    cl_mean += c / double(n);
+  auto power = [&](double freq) {
+    double re = 0, im = 0;
+    for (std::size_t k = 0; k < n; ++k) {
+      const double w = 0.5 - 0.5 * std::cos(2 * std::numbers::pi * (T[k] - T.front()) / span);
+      const double a = 2 * std::numbers::pi * freq * T[k];
+      re += w * (Cl[k] - cl_mean) * std::cos(a);
+      im += w * (Cl[k] - cl_mean) * std::sin(a);
+    }
+    return re * re + im * im;
+  };
+  // Search 0.05 < St < 0.5, in steps of a fiftieth of the spectral resolution 1/span.
+  const double f_lo = 0.05 * U / D, f_hi = 0.5 * U / D, df = 0.02 / span;
+  double best = -1;
+  for (double fr = f_lo; fr <= f_hi; fr += df) {
+    const double pw = power(fr);
+    if (pw > best) {
+      best = pw;
+      f.frequency = fr;
+    }
+  }
+  f.strouhal = f.frequency * D / U;
+  // Means over the whole shedding periods that end at the last row.
+  const double period = 1 / f.frequency;
+  const double periods = std::floor(span / period);
+  f.periods = periods;
+  const double t0 = T.back() - periods * period;
+  double sd = 0, sv = 0, sl2 = 0, cl_max = 0;
+  int m = 0;
+  for (std::size_t k = 0; k < n; ++k)
+    if (T[k] >= t0 - 1e-9) {
+      sd += Cd[k];
+      sv += Cv[k];
+      sl2 += Cl[k] * Cl[k];
+      cl_max = std::max(cl_max, std::abs(Cl[k]));
+      ++m;
+    }
+  f.cd_mean = sd / m;
+  f.cd_viscous = sv / m;
+  f.cl_rms = std::sqrt(sl2 / m);
+  f.window_s = T.back() - t0;
+  return f;
+}
+
+/// Relative distance of x from the interval [lo, hi] (0 inside).
+double outside_range(double x, double lo, double hi) {
+  return x < lo ? (lo - x) / lo : x > hi ? (x - hi) / hi : 0.0;
+}
+
+Result cylinder(int n, const Variant &v, const fs::path &work, double t_end,
+                double background_pressure) {
+  const std::string name = "cylinder_re100_2d";
+  const sph::Case c0 = sph::read_case(source_dir() / "cases" / name / "case.toml");
+  const sph::ObstacleSpec &cyl = c0.obstacles.at(0);
+  const double D = cyl.max[0] - cyl.min[0], U = c0.open_boundary->velocity;
+  Ran r = run_scene(
+      name, D / n, v, work, tag(n),
+      [&](sph::Case &c) {
+        const double support = 2 * c.h_over_dx * c.dx;
+        c.open_boundary->inflow_length = std::max(c.open_boundary->inflow_length, support);
+        c.open_boundary->outflow_length = std::max(c.open_boundary->outflow_length, support);
+        if (t_end > 0)
+          c.t_end = t_end;
+        if (background_pressure >= 0)
+          c.background_pressure = background_pressure;
+      },
+      {}, background_pressure >= 0 ? "_pb" + std::to_string(std::lround(background_pressure)) : "");
+  Result res = base(name, r, n, v);
+  if (background_pressure >= 0)
+    res.variant += "_pb" + std::to_string(std::lround(background_pressure));
+  // The force analysis starts once the wake has developed: half the run (at least 10 D/U after
+  // the ramp).
+  const double ramp = r.c.open_boundary->ramp_time;
+  const double t_from = std::max(ramp + 10 * D / U, 0.5 * r.c.t_end);
+  const CylinderForces f = cylinder_forces(r.dir / "monitors.csv", r.c.density, U, D, t_from);
+  const auto mon = read_csv(r.dir / "monitors.csv");
+  const auto lost = column(mon, "lost");
+  // The literature range of the issue (unbounded stream, Re = 100).
+  res.errors = {{"cd_outside_1.33_1.38", outside_range(f.cd_mean, 1.33, 1.38)},
+                {"st_outside_0.164_0.175", outside_range(f.strouhal, 0.164, 0.175)}};
+  res.figures = {{"cd_mean", f.cd_mean},
+                 {"cd_viscous", f.cd_viscous},
+                 {"cl_rms", f.cl_rms},
+                 {"strouhal", f.strouhal},
+                 {"periods", f.periods},
+                 {"window_s", f.window_s},
+                 {"t_end", r.run.t},
+                 {"lost_particles", lost.back()},
+                 {"blockage_D_over_H", D / (r.c.tank->max[1] - r.c.tank->min[1])}};
+  return res;
+}
+
+Result taylor_green(int n, const Variant &v, const fs::path &work) {
+  const std::string name = "taylor_green_2d";
+  const sph::Case c0 = sph::read_case(source_dir() / "cases" / name / "case.toml");
+  const double L = c0.tank->max[0] - c0.tank->min[0], U = c0.expected_velocity;
+  const double nu = c0.kinematic_viscosity, k = std::numbers::pi / L;
+  const double rho0 = c0.density, c02 = std::pow(sph::sound_speed(c0), 2);
+  Ran r = run_scene(name, L / n, v, work, tag(n), {}, [&](sph::ParticleStore<2> &ps) {
+    // u = U sin(kx) cos(kz), w = -U cos(kx) sin(kz), p = (rho U^2 / 4)(cos 2kx + cos 2kz)
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.kind[i] != static_cast<std::uint8_t>(sph::Kind::fluid))
+        continue;
+      const double x = ps.pos[0][i] - c0.tank->min[0], z = ps.pos[1][i] - c0.tank->min[1];
+      ps.vel[0][i] = sph::Real(U * std::sin(k * x) * std::cos(k * z));
+      ps.vel[1][i] = sph::Real(-U * std::cos(k * x) * std::sin(k * z));
+      const double p = 0.25 * rho0 * U * U * (std::cos(2 * k * x) + std::cos(2 * k * z));
+      ps.rho[i] = sph::Real(rho0 + p / c02);
+      ps.mass[i] = sph::Real(double(ps.rho[i]) * std::pow(L / n, 2));
+    }
+  });
+  Result res = base(name, r, n, v);
+  // Kinetic energy of the fluid in every snapshot; it decays as exp(-4 nu k^2 t) (the amplitude
+  // as exp(-2 nu k^2 t)). The rate is the least-squares slope of log E against t.
+  std::vector<double> T, lnE;
+  for (const auto &snap : post::list_snapshots(r.dir)) {
+    sph::ParticleStore<2> ps;
+    sph::SnapshotMeta meta;
+    sph::read_snapshot<2>(snap, ps, meta);
+    double e = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      if (ps.kind[i] == static_cast<std::uint8_t>(sph::Kind::fluid))
+        e += 0.5 * ps.mass[i] *
+             (std::pow(double(ps.vel[0][i]), 2) + std::pow(double(ps.vel[1][i]), 2));
+    T.push_back(meta.time);
+    lnE.push_back(std::log(e));
+  }
+  const double m = double(T.size());
+  double st = 0, se = 0, stt = 0, ste = 0;
+  for (std::size_t j = 0; j < T.size(); ++j) {
+    st += T[j];
+    se += lnE[j];
+    stt += T[j] * T[j];
+    ste += T[j] * lnE[j];
+  }
+  const double slope = (m * ste - st * se) / (m * stt - st * st);
+  const double exact = -4 * nu * k * k;
+  double worst = 0; // largest deviation of E from the exact decay, relative
+  for (std::size_t j = 0; j < T.size(); ++j)
+    worst = std::max(worst, std::abs(std::exp(lnE[j] - lnE[0] - exact * T[j]) - 1));
+  res.errors = {{"decay_rate_rel", std::abs(slope / exact - 1)}, {"energy_max_rel", worst}};
+  res.figures = {
+      {"decay_rate", -slope}, {"decay_rate_exact", -exact}, {"t_end", T.back()}, {"snapshots", m}};
   return res;
 }
 

@@ -49,6 +49,29 @@ Result standing_wave(int n, const Variant &v, const std::filesystem::path &work)
 ///    1 - the smallest kernel sum one support downstream of the inflow.
 Result uniform_stream(int dim, int n, const Variant &v, const std::filesystem::path &work);
 
+/// 6. Flow past a circular cylinder at Re = 100 in a uniform-flow tank without a free surface
+///    (issue 5), D/dx = n: the mean drag coefficient and the Strouhal number against the
+///    literature range (errors: the relative distance outside it, 0 inside). t_end > 0 overrides
+///    the case's simulated time (CI's reduced form).
+///    background_pressure >= 0 overrides the case's p_b (a variant named "..._pbN").
+Result cylinder(int n, const Variant &v, const std::filesystem::path &work, double t_end = 0,
+                double background_pressure = -1);
+
+/// 7. Taylor-Green vortex in a closed box with free-slip walls (an exact Navier-Stokes solution
+///    there), L/dx = n: the decay rate of the kinetic energy against 4 nu k^2 (the laminar
+///    viscosity term).
+Result taylor_green(int n, const Variant &v, const std::filesystem::path &work);
+
+/// Force coefficients of the cylinder from a monitors.csv, over rows with time >= t_from: the
+/// shedding frequency from the lift spectrum, and means over the whole periods that end at the
+/// last row.
+struct CylinderForces {
+  double frequency = 0, strouhal = 0, cd_mean = 0, cd_viscous = 0, cl_rms = 0, periods = 0,
+         window_s = 0;
+};
+CylinderForces cylinder_forces(const std::filesystem::path &monitors, double rho, double U,
+                               double D, double t_from);
+
 /// Appends result rows (one per error) to a work_precision.csv, writing the header if new.
 void append_csv(const std::filesystem::path &csv, const Result &r);
 

@@ -70,19 +70,22 @@ int main(int argc, char **argv) {
   fs::path out = "verification";
   std::string only;
   bool plot_only = false; // redraw the PNGs from existing work_precision.csv files
+  int resolution = 0;     // cylinder_re100_2d: only this D/dx (0: all)
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--out")
       out = argv[i + 1];
     else if (a == "--scene")
       only = argv[i + 1];
+    else if (a == "--resolution") // cylinder: only this D/dx (-1: only the p_b variants)
+      resolution = std::atoi(argv[i + 1]);
     else if (a == "--plot-only")
       plot_only = std::string(argv[i + 1]) == "1";
     else if (a == "--threads")
       omp_set_num_threads(std::atoi(argv[i + 1]));
     else {
       std::fprintf(stderr, "usage: verification_study [--out DIR] [--scene NAME] [--threads N] "
-                           "[--plot-only 1]\n");
+                           "[--plot-only 1] [--resolution N]\n");
       return 2;
     }
   }
@@ -149,6 +152,19 @@ int main(int argc, char **argv) {
   run("uniform_stream_3d", [&](const fs::path &d) {
     for (int n : {10, 15, 20})
       report(d, [&] { return verify::uniform_stream(3, n, rk4, work); });
+  });
+  run("taylor_green_2d", [&](const fs::path &d) {
+    for (int n : {20, 40, 80})
+      report(d, [&] { return verify::taylor_green(n, rk4, work); });
+  });
+  run("cylinder_re100_2d", [&](const fs::path &d) {
+    for (int n : {10, 15, 20})
+      if (resolution == 0 || resolution == n)
+        report(d, [&] { return verify::cylinder(n, rk4, work); });
+    // The background pressure as an option, at the coarsest resolution.
+    for (double pb : {0.0, 2000.0})
+      if (resolution == 0 || resolution == -1)
+        report(d, [&] { return verify::cylinder(10, rk4, work, 0, pb); });
   });
   return 0;
 }

@@ -93,3 +93,43 @@ TEST(Verification, UniformStream3D) {
   print(r);
   expect_uniform_stream(r);
 }
+
+// Issue 5, the laminar viscosity: the Taylor-Green vortex between free-slip walls decays at
+// 4 nu k^2 (exact). Measured: 13 %, 6.1 % and 2.8 % off at L/dx = 20, 40, 80 (first order).
+TEST(Verification, TaylorGreenViscousDecay) {
+  double previous = 1;
+  for (int n : {20, 40, 80}) {
+    const auto r = verify::taylor_green(n, {sph::Integrator::rk4, 2.0}, work());
+    print(r);
+    EXPECT_LT(r.errors[0].second, previous) << "the decay-rate error falls as dx falls";
+    previous = r.errors[0].second;
+  }
+  EXPECT_LE(previous, 0.04); // within 4 % of 4 nu k^2 at L/dx = 80
+}
+
+// The force analysis of the cylinder scene on a made-up signal with a known answer: C_d =
+// 1.35 + 0.02 sin(2 w t), C_l = 0.3 sin(w t) + noise, St = 0.17.
+TEST(Verification, CylinderForceAnalysis) {
+  const fs::path f = work() / "cylinder_force_analysis.csv";
+  {
+    std::FILE *out = std::fopen(f.c_str(), "w");
+    ASSERT_TRUE(out);
+    std::fprintf(out, "time,force_cylinder_x,force_cylinder_z,viscous_cylinder_x\n");
+    const double rho = 1000, U = 1, D = 0.1, q = 0.5 * rho * U * U * D, fr = 0.17 * U / D;
+    unsigned seed = 12345;
+    for (int k = 0; k <= 1500; ++k) {
+      const double t = 0.01 * k, w = 2 * M_PI * fr;
+      seed = seed * 1103515245u + 12345u;
+      const double noise = 0.2 * ((seed >> 8) % 10000 / 10000.0 - 0.5);
+      std::fprintf(out, "%.6f,%.9g,%.9g,%.9g\n", t, q * (1.35 + 0.02 * std::sin(2 * w * t)),
+                   q * (0.3 * std::sin(w * t) + noise), q * 0.35);
+    }
+    std::fclose(out);
+  }
+  const verify::CylinderForces c = verify::cylinder_forces(f, 1000, 1, 0.1, 5.0);
+  EXPECT_NEAR(c.strouhal, 0.17, 0.17 * 0.005);
+  EXPECT_NEAR(c.cd_mean, 1.35, 0.002);
+  EXPECT_NEAR(c.cd_viscous, 0.35, 1e-6);
+  EXPECT_NEAR(c.cl_rms, std::sqrt(0.045 + 0.2 * 0.2 / 12), 0.01);
+  EXPECT_GE(c.periods, 16);
+}

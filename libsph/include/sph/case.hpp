@@ -53,10 +53,16 @@ struct FluidBlockSpec {
   double surface_wavelength = 0.0; // [m], 0: flat
 };
 
-/// [[geometry.obstacle]]: a solid box filled with fixed ghost particles.
+enum class ObstacleShape { box, cylinder };
+
+/// [[geometry.obstacle]]: a solid filled with fixed ghost particles, given by its bounding box.
+/// shape "box": the box itself. shape "cylinder": the circular cylinder inscribed in the box,
+/// its axis along y (3D; the transverse direction), its circle in the x-z plane (x-y in 2D), so
+/// the box's x and vertical extents are equal (the diameter).
 struct ObstacleSpec {
   std::string name;
   Vec3d min{}, max{}; // [m]
+  ObstacleShape shape = ObstacleShape::box;
   Slip slip = Slip::no_slip;
 };
 
@@ -148,6 +154,10 @@ struct Case {
   double sound_speed_factor = 10.0;  // c0 = factor * max(U_max, sqrt(P_max/rho0)), Eq. 2
   std::optional<double> sound_speed; // explicit c0 [m/s], overrides Eq. 2
   double kinematic_viscosity = 0.0;  // laminar viscosity [m^2/s]; 0: off (inviscid + Eq. 5)
+  // Background pressure p_b [Pa] added to the equation of state, p = c0^2 (rho - rho0) + p_b, for
+  // scenes without a free surface (a closed tank): it keeps the pressure positive in a wake so
+  // that the particles do not clump (tensile instability). 0 with a free surface (p = 0 there).
+  double background_pressure = 0.0;
 
   // [geometry]
   double dx = 0.0; // lattice spacing [m]

@@ -1,14 +1,16 @@
 // The right-hand side of the weakly-compressible delta-SPH model (paper Section 2), as a short
 // list of passes over the particles, each a gather over the neighbour rows of the cell grid:
 //
-//   equation_of_state        p_i = c0^2 (rho_i - rho0)                                   Eq. 1/3
+//   equation_of_state        p_i = c0^2 (rho_i - rho0) (+ a background pressure p_b)     Eq. 1/3
 //   ghost_pressure           fixed ghost particles: Shepard pressure with the hydrostatic
 //                            correction, density from the EOS (Adami et al. 2012)       Sec. 2.2
 //   density_gradient         renormalised gradient <grad rho>^L and the renormalisation matrix's
 //                            smallest eigenvalue lambda
 //   free_surface             Marrone et al. (2010) detection, needed by Eq. 6
 //   continuity_momentum      continuity + density diffusion (Eq. 4), pressure with the
-//                            negative-pressure treatment (Eq. 6), artificial viscosity (Eq. 5)
+//                            negative-pressure treatment (Eq. 6), artificial viscosity (Eq. 5),
+//                            and the laminar viscosity of Morris et al. (1997) where the scene
+//                            sets one (flow past a body at a Reynolds number)
 //
 // Every pass writes only particle i's fields, so the result does not depend on the number of
 // threads or on their schedule.
@@ -31,6 +33,7 @@ struct Physics {
   double delta = 0.1;                       // density diffusion coefficient, Eq. 4
   double alpha = 0.02;                      // artificial viscosity coefficient, Eq. 5
   double nu = 0;                            // laminar kinematic viscosity [m^2/s] (0: off)
+  double p_background = 0;                  // background pressure p_b of the EOS [Pa]
   std::array<double, 3> g{};                // gravity, first D components used
   bool negative_pressure_treatment = false; // Eq. 6 (needs free_surface)
   bool wall_tension = true;                 // false: Eq. 6's clipping for every fluid-ghost pair

@@ -35,15 +35,19 @@ template <int D>
 double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                   const std::array<Real, D - 1> &horizontal, double z_min, double z_max, double dx);
 
-/// Pressure force of the fluid on the solid `body` [N] (per metre in 2D): minus the pressure part
-/// of Eq. 3 between the body's ghost particles g and the fluid-like particles i,
-///   F = sum_g sum_i V_g V_i (p_i + p_g) grad_i W_ig,
+/// Force of the fluid on the solid `body` [N] (per metre in 2D): minus the fluid's acceleration
+/// terms of Eq. 3 between the body's ghost particles g and the fluid-like particles i,
+///   pressure  F_p = sum_g sum_i V_g V_i (p_i + p_g) grad_i W_ig,
+///   viscous   F_v = minus the Eq. 5 and laminar (Morris) terms of the fluid from the ghosts,
 /// with the negative-pressure treatment of Eq. 6 for free-surface particles (when `eq6`), and
 /// the mirror images of the fluid across a symmetry plane (the force on the half body that
-/// the half ship has; the whole hull's is twice its x and z components).
+/// the half ship has; the whole hull's is twice its x and z components). The ghosts' pressure
+/// and velocity must be current (Solver::refresh_pressure).
+template <int D> struct BodyForce { std::array<double, D> pressure{}, viscous{}, total{}; };
 template <int D>
-std::array<double, D> body_pressure_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
-                                          const WendlandC2<D> &kernel, std::uint8_t body, bool eq6);
+BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                        const WendlandC2<D> &kernel, const Physics &phy, std::uint8_t body,
+                        bool eq6);
 
 /// Largest x of the fluid particles (dam-break surge front).
 template <int D> double front_position(const ParticleStore<D> &ps);

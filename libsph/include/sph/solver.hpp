@@ -35,7 +35,17 @@ struct SceneFeatures {
   bool open_boundary = false;  // inflow/outflow buffers (Section 2.3)
   bool symmetry_plane = false; // half ship: mirror images across y = tank.min.y
   bool splash_removal = false; // closed, open-topped tank: fluid thrown out of it is removed
+  bool wall_guard = false;     // tank walls or obstacles: a fluid particle that stepped into one
+                               // is put back (see wall_guard_needed)
 };
+
+/// A scene with tank walls or box/cylinder obstacles runs the wall guard: after each step, a
+/// fluid particle found beyond a tank wall's face or inside an obstacle (the ghost pressure did
+/// not stop it: a thin, fast jet) is put back at its mirror image across the face it crossed,
+/// with its velocity into the solid removed, and counted. The hull (a mesh) is not guarded.
+inline bool wall_guard_needed(const Case &c) {
+  return c.tank || !c.obstacles.empty();
+}
 
 template <int D> class Solver {
 public:
@@ -49,6 +59,8 @@ public:
   /// Fluid particles thrown out of a closed, open-topped tank and removed (count, mass [kg]).
   std::uint64_t lost() const { return ob_ ? ob_->totals().lost : lost_; }
   double mass_lost() const { return ob_ ? ob_->totals().mass_lost : mass_lost_; }
+  /// Fluid particles put back out of a wall or an obstacle by the wall guard (running total).
+  std::uint64_t reflected() const { return reflected_; }
   /// The open boundaries, or nullptr in a scene without them.
   const OpenBoundary<D> *open_boundary() const { return ob_ ? &*ob_ : nullptr; }
 
@@ -78,6 +90,10 @@ public:
   /// Brings the cell grid and the work fields up to date with the current positions (done at the
   /// start of every step; call before probing the state from outside).
   void refresh();
+  /// After refresh(): the pressure of the current densities (EOS) and the ghosts' Shepard pressure
+  /// and no-slip velocity for the current positions, as the next step's first stage will have
+  /// them (for body forces and probes; the time stepping does not depend on it).
+  void refresh_pressure();
 
 private:
   void evaluate(bool first_stage, double t); // t: the stage's time
@@ -85,6 +101,7 @@ private:
   void step_rk4(double dt);
   void step_symplectic(double dt);
   void remove_splashes();
+  void guard_walls();
 
   Case case_;
   Physics phy_;
@@ -100,6 +117,7 @@ private:
   std::optional<TankExit<D>> splash_exit_; // closed, open-topped tank (splash_removal)
   std::uint64_t lost_ = 0;
   double mass_lost_ = 0;
+  std::uint64_t reflected_ = 0;
   std::vector<std::uint8_t> keep_;
   double t_ = 0, dt_ = 0;
   std::int64_t step_ = 0;
