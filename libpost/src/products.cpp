@@ -458,8 +458,9 @@ template <int D> struct Series {
            << " m";
       write_image_vti(x.out(rel), im, info(what.str()));
       pvd_slices[q].emplace_back(t, rel);
-      // Data for the PNG: y_p z_p u v w, one block per y line.
-      const fs::path dat = x.tmp / (std::string(name) + "_" + num + ".dat");
+      // Data for the PNG, kept beside the .vti for comparisons between runs
+      // (cases/kcs/compare_slices.sh): y_p z_p u v w, one block per y line.
+      const fs::path dat = x.out(std::string("slices/") + name + "_" + num + ".dat");
       std::ofstream o(dat);
       for (int j = 0; j < ny; ++j) {
         for (int k = 0; k < nz; ++k) {

@@ -625,6 +625,8 @@ const Schema<Case> &case_schema() {
       {"cfl", R::optional, number(&Case::cfl, closed(0.0, 3.0))},
       {"delta", R::optional, number(&Case::delta, non_negative)},
       {"alpha", R::optional, number(&Case::alpha, non_negative)},
+      {"blowup_speed", R::optional, number(&Case::blowup_speed, Range{0.0, 10.0, true, false})},
+      {"blowup_density", R::optional, number(&Case::blowup_density, Range{0.0, 1.0, true, false})},
       {"negative_pressure_treatment", R::optional, boolean(&Case::negative_pressure_treatment)},
       {"wall_tension", R::optional, boolean(&Case::wall_tension)},
       {"t_end", R::required, number(&Case::t_end, positive)},

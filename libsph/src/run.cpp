@@ -259,7 +259,21 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
 
   while (solver.time() < c.t_end - eps && (opt.max_steps < 0 || res.steps < opt.max_steps)) {
     const double t_event = std::min({next_snap * snap_dt, next_mon * mon_dt, c.t_end});
-    solver.advance(t_event - solver.time());
+    try {
+      solver.advance(t_event - solver.time());
+    } catch (const BlowUpError &e) {
+      // The solver is back at the start of the failed step: the last good state, written
+      // beside the series (sph-run --resume DIR/last_good.h5 continues from it).
+      solver.refresh();
+      out_meta.time = solver.time();
+      out_meta.step = solver.step();
+      out_meta.counters = solver.counters();
+      const fs::path good = opt.out_dir / "last_good.h5";
+      write_snapshot(good, solver.particles(), out_meta);
+      throw BlowUpError(std::string(e.what()) +
+                        "; the last good state (t = " + std::to_string(solver.time()) +
+                        " s, step " + std::to_string(solver.step()) + ") is in " + good.string());
+    }
     ++res.steps;
     outputs_due();
     if (opt.on_progress && wall() - last_report >= opt.progress_interval_s) {

@@ -331,6 +331,63 @@ template <int D> void Solver<D>::check_finite() const {
   }
 }
 
+// Blow-up detection at the end of a step: a non-finite value, |rho/rho0 - 1| above
+// numerics.blowup_density or a speed above numerics.blowup_speed c0 in a fluid-like particle. The
+// store goes back to the step's start (the last good state, kept by both integrators) and the
+// error names the first offending particle in store order.
+template <int D> void Solver<D>::check_step(double dt) {
+  const std::size_t n = ps_.size();
+  const double vmax = case_.blowup_speed * phy_.c0, dev = case_.blowup_density;
+  const Real v2max = Real(vmax * vmax), rlo = Real(phy_.rho0 * (1 - dev)),
+             rhi = Real(phy_.rho0 * (1 + dev));
+  std::size_t bad = n;
+#pragma omp parallel for schedule(static) reduction(min : bad)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
+      continue;
+    Real u2 = 0;
+    bool finite = std::isfinite(ps_.rho[i]);
+    for (int d = 0; d < D; ++d) {
+      u2 += ps_.vel[d][i] * ps_.vel[d][i];
+      finite = finite && std::isfinite(ps_.pos[d][i]);
+    }
+    if (!(finite && u2 < v2max && ps_.rho[i] > rlo && ps_.rho[i] < rhi))
+      bad = std::min(bad, i);
+  }
+  if (bad == n)
+    return;
+  const std::size_t i = bad;
+  std::ostringstream os;
+  os << "blow-up at step " << step_ << ", t = " << t_ << " s: particle id " << ps_.id[i] << " ("
+     << kind_name(ps_.kind_of(i)) << ") at (";
+  for (int d = 0; d < D; ++d)
+    os << (d ? ", " : "") << ps_.pos[d][i];
+  double u2 = 0;
+  for (int d = 0; d < D; ++d)
+    u2 += double(ps_.vel[d][i]) * ps_.vel[d][i];
+  os << ") has ";
+  if (!std::isfinite(ps_.rho[i]) || !std::isfinite(u2) || !std::isfinite(ps_.pos[0][i]))
+    os << "a non-finite value";
+  else if (!(u2 < double(v2max)))
+    os << "speed " << std::sqrt(u2) << " m/s >= " << case_.blowup_speed
+       << " c0 (numerics.blowup_speed)";
+  else
+    os << "density " << ps_.rho[i] << " kg/m^3, |rho/rho0 - 1| >= " << dev
+       << " (numerics.blowup_density)";
+    // Back to the start of the step.
+#pragma omp parallel for schedule(static)
+  for (std::size_t k = 0; k < n; ++k) {
+    for (int d = 0; d < D; ++d) {
+      ps_.pos[d][k] = ps_.pos0[d][k];
+      ps_.vel[d][k] = ps_.vel0[d][k];
+    }
+    ps_.rho[k] = ps_.rho0[k];
+  }
+  t_ -= dt;
+  --step_;
+  throw BlowUpError(os.str());
+}
+
 template <int D> double Solver<D>::advance(double dt_max) {
   refresh();
   evaluate(true, t_);
@@ -357,6 +414,7 @@ template <int D> double Solver<D>::advance(double dt_max) {
   }
   if (feat_.wall_guard)
     guard_walls();
+  check_step(dt);
   if (ob_ && ob_->apply(ps_, t_))
     ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields
   if (feat_.splash_removal)
@@ -426,6 +484,7 @@ template <int D> void Solver<D>::step_symplectic(double dt) {
   for (std::size_t i = 0; i < n; ++i) {
     const Real w = P.fluid_weight[i];
     for (int d = 0; d < D; ++d) {
+      P.pos0[d][i] = P.pos[d][i];
       P.vel0[d][i] = P.vel[d][i];
       P.pos[d][i] += h2 * P.vel[d][i] * w;
       P.vel[d][i] += h2 * P.acc[d][i];

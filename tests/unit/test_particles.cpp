@@ -206,9 +206,9 @@ template <int D> void check_layout() {
   EXPECT_TRUE(ps.surface.empty());
   for (int d = 0; d < D; ++d) {
     EXPECT_EQ(ps.vel0[d].size(), n);
+    EXPECT_EQ(ps.pos0[d].size(), n); // the step start, for the blow-up fall-back
     EXPECT_TRUE(ps.pos_sum[d].empty());
     EXPECT_TRUE(ps.vel_sum[d].empty());
-    EXPECT_TRUE(ps.pos0[d].empty());
   }
   const std::size_t b_symp = ps.bytes();
 
@@ -225,8 +225,8 @@ template <int D> void check_layout() {
     EXPECT_EQ(ps.pos0[d].size(), n);
   }
   const std::size_t b_rk = ps.bytes();
-  // pos0, pos_sum, vel_sum (3 D reals), rho_sum (1 real), surface (1 byte).
-  EXPECT_GE(b_rk - b_symp, n * ((3 * D + 1) * sizeof(Real) + 1));
+  // pos_sum, vel_sum (2 D reals), rho_sum (1 real), surface (1 byte).
+  EXPECT_GE(b_rk - b_symp, n * ((2 * D + 1) * sizeof(Real) + 1));
 
   // Switching back releases the memory (bytes() counts capacity).
   ps.set_layout(symp);

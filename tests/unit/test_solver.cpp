@@ -1227,3 +1227,96 @@ TEST(WallGuard, PutsBackAndCounts) {
   EXPECT_GE(solver.reflected(), 2u);
   EXPECT_EQ(solver.counters().at("reflected"), double(solver.reflected()));
 }
+
+// Blow-up detection after a step: a particle faster than blowup_speed c0 stops the run with a
+// message naming it, and the solver falls back to the state before the step.
+TEST(BlowUp, NamesTheParticleAndKeepsTheStateBeforeTheStep) {
+  OneThread one;
+  for (const char *integrator : {"rk4", "symplectic"}) {
+    Scene s = dam_scene();
+    s.integrator = integrator;
+    s.numerics_extra += "blowup_speed = 0.5\n";
+    const sph::Case c = make_case(s);
+    Solver<2> solver(c, geom::fill_box_scene<2>(c, nullptr));
+    run_steps(solver, 3);
+    ParticleStore<2> &ps = const_cast<ParticleStore<2> &>(solver.particles());
+    std::size_t i = 0;
+    while (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+      ++i;
+    ps.vel[0][i] = Real(0.6 * solver.physics().c0);
+    const auto id = ps.id[i];
+    solver.refresh(); // the order advance() will see
+    const ParticleStore<2> before = solver.particles();
+    const double t = solver.time();
+    const auto step = solver.step();
+    try {
+      solver.advance(1e9);
+      ADD_FAILURE() << integrator << ": no BlowUpError";
+    } catch (const sph::BlowUpError &e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("particle id " + std::to_string(id)), std::string::npos) << msg;
+      EXPECT_NE(msg.find("numerics.blowup_speed"), std::string::npos) << msg;
+    }
+    EXPECT_EQ(solver.time(), t);
+    EXPECT_EQ(solver.step(), step);
+    const ParticleStore<2> &after = solver.particles();
+    ASSERT_EQ(after.size(), before.size());
+    // The fluid's state is the one before the step; the ghosts' velocity and density are derived
+    // fields (the ghost pressure pass sets them at every evaluation).
+    for (int d = 0; d < 2; ++d)
+      EXPECT_TRUE(bit_equal(after.pos[d], before.pos[d])) << integrator;
+    std::size_t differ = 0;
+    for (std::size_t k = 0; k < after.size(); ++k)
+      if (after.kind[k] != static_cast<std::uint8_t>(Kind::ghost))
+        differ += after.vel[0][k] != before.vel[0][k] || after.vel[1][k] != before.vel[1][k] ||
+                  after.rho[k] != before.rho[k];
+    EXPECT_EQ(differ, 0u) << integrator;
+  }
+}
+
+// run_case writes the last good state beside the series when a step blows up, and a run resumed
+// from it continues.
+TEST(BlowUp, RunCaseWritesTheLastGoodState) {
+  const OneThread one_thread;
+  TempDir tmp;
+  Scene s = dam_scene();
+  s.t_end = 0.05;
+  // The column at rest has gH/c0^2 = 0.0099 at its floor; the first pressure waves exceed 0.0101.
+  s.numerics_extra += "blowup_density = 0.0101\n";
+  const sph::Case c = make_case(s);
+  const fs::path init = tmp.path() / "particles.h5";
+  {
+    geom::FillReport rep;
+    const ParticleStore<2> ps = geom::fill_box_scene<2>(c, &rep);
+    sph::SnapshotMeta m;
+    m.dx = c.dx;
+    m.h = rep.h;
+    m.c0 = rep.c0;
+    m.rho0 = c.density;
+    m.case_text = c.source_text;
+    m.case_name = c.name;
+    sph::write_snapshot(init, ps, m);
+  }
+  sph::RunOptions opt;
+  opt.out_dir = tmp.path() / "run";
+  opt.input = init;
+  std::string msg;
+  try {
+    sph::run_case(c, opt);
+  } catch (const sph::BlowUpError &e) {
+    msg = e.what();
+  }
+  ASSERT_FALSE(msg.empty()) << "the run did not stop";
+  EXPECT_NE(msg.find("numerics.blowup_density"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("last_good.h5"), std::string::npos) << msg;
+  ParticleStore<2> good;
+  sph::SnapshotMeta meta;
+  sph::read_snapshot<2>(opt.out_dir / "last_good.h5", good, meta);
+  EXPECT_GT(meta.step, 0);
+  EXPECT_LT(meta.time, 0.05);
+  double worst = 0;
+  for (std::size_t i = 0; i < good.size(); ++i)
+    if (good.kind[i] == static_cast<std::uint8_t>(Kind::fluid))
+      worst = std::max(worst, std::abs(good.rho[i] / 1000.0 - 1));
+  EXPECT_LT(worst, 0.0101); // the state written passes the check
+}

@@ -133,3 +133,15 @@ TEST(Verification, CylinderForceAnalysis) {
   EXPECT_NEAR(c.cl_rms, std::sqrt(0.045 + 0.2 * 0.2 / 12), 0.01);
   EXPECT_GE(c.periods, 16);
 }
+
+// Issue 5, scene 2: the cylinder at Re = 100, D/dx = 10 (the study runs 10, 15 and 20). The
+// issue's bound: mean drag coefficient and Strouhal number within 5 % of the literature range
+// (Cd 1.33-1.38, St 0.164-0.175).
+TEST(Verification, CylinderRe100) {
+  const auto r = verify::cylinder(10, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.05); // Cd within 5 % of [1.33, 1.38]
+  EXPECT_LE(r.errors[1].second, 0.05); // St within 5 % of [0.164, 0.175]
+  EXPECT_GE(r.figures[4].second, 5);   // at least five shedding periods analysed
+  EXPECT_EQ(r.figures[7].second, 0.0); // no particle left the tank
+}

@@ -180,6 +180,10 @@ struct Case {
   // of a fluid and a ghost particle is never negative, so a wall never pulls the fluid and the
   // flow may leave it (behind a transom stern). true: walls carry tension below the surface.
   bool wall_tension = true;
+  // Blow-up detection after every step: a fluid-like particle faster than blowup_speed c0, or
+  // with |rho/rho0 - 1| above blowup_density, stops the run (and any non-finite value).
+  double blowup_speed = 1.0;
+  double blowup_density = 0.5;
   double t_end = 0.0; // [s]
   int threads = 0;    // 0: OpenMP default
 

@@ -38,7 +38,8 @@ constexpr std::string_view kind_name(Kind k) {
 
 /// Which optional work fields a scene uses; decided at set-up from the case.
 struct WorkLayout {
-  bool stage_start = false;  // velocity and density at the step start (both integrators)
+  bool stage_start = false;  // position, velocity and density at the step start (both
+                             // integrators; also the state a blow-up falls back to)
   bool stage_sum = false;    // RK4: position at step start and the weighted sums of the rates
   bool free_surface = false; // free-surface flag (Eq. 6)
 };
@@ -217,9 +218,9 @@ private:
     for (auto &v : vel0)
       sz(v, n0);
     sz(rho0, n0);
-    const std::size_t nrk = layout_.stage_sum ? n : 0;
     for (auto &v : pos0)
-      sz(v, nrk);
+      sz(v, n0);
+    const std::size_t nrk = layout_.stage_sum ? n : 0;
     for (auto &v : pos_sum)
       sz(v, nrk);
     for (auto &v : vel_sum)

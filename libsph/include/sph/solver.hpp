@@ -64,7 +64,8 @@ public:
   /// The open boundaries, or nullptr in a scene without them.
   const OpenBoundary<D> *open_boundary() const { return ob_ ? &*ob_ : nullptr; }
 
-  /// Advances one step of at most dt_max; returns the step taken.
+  /// Advances one step of at most dt_max; returns the step taken. Throws BlowUpError when the
+  /// step's result fails the blow-up checks; the solver then holds the state before the step.
   double advance(double dt_max);
 
   double time() const { return t_; }
@@ -102,6 +103,7 @@ private:
   void step_symplectic(double dt);
   void remove_splashes();
   void guard_walls();
+  void check_step(double dt);
 
   Case case_;
   Physics phy_;
