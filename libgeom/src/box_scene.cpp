@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <vector>
 
 namespace geom {
 
@@ -147,6 +148,10 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
       }
       obstacle = static_cast<int>(o);
       obstacle_shell = depth < layers * dx;
+      // A cylinder's curved wall gets rings of ghosts (below), not lattice sites.
+      if (ob.shape == sph::ObstacleShape::cylinder &&
+          0.5 * (ob.max[0] - ob.min[0]) - cylinder_distance<D>(ob, x) < layers * dx)
+        obstacle_shell = false;
     }
     // Lattice sites above an open top (the tank height need not be a whole number of dx) are
     // air, not wall.
@@ -203,6 +208,51 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
     }
     if (d == D)
       break;
+  }
+  // Cylinders: ghost particles on concentric rings inside the surface, ring k at R - (k + 1/2) dx
+  // with round(2 pi r_k / dx) equally spaced particles (alternate rings shifted by half a
+  // spacing), so that the wall the fluid sees is smooth. Lattice ghosts on a circle leave a
+  // staircase whose notches let fluid particles in (measured at D/dx = 15: 2.4 wall-guard
+  // reflections per step, particles within dx/4 of the surface all round).
+  for (std::size_t o = 0; o < c.obstacles.size(); ++o) {
+    const sph::ObstacleSpec &ob = c.obstacles[o];
+    if (ob.shape != sph::ObstacleShape::cylinder)
+      continue;
+    const double R = 0.5 * (ob.max[0] - ob.min[0]);
+    const double cx = 0.5 * (ob.min[0] + ob.max[0]), cz = 0.5 * (ob.min[D - 1] + ob.max[D - 1]);
+    std::vector<double> ys{0.0};
+    if constexpr (D == 3) { // the lattice's y layers inside the cylinder's span
+      ys.clear();
+      for (long j = k0[1]; j < k1[1]; ++j) {
+        const double y = lo[1] + (double(j) + 0.5) * dx;
+        if (y > ob.min[1] && y < ob.max[1])
+          ys.push_back(y);
+      }
+    }
+    for (double y : ys)
+      for (int ring = 0; ring < layers; ++ring) {
+        const double r = R - (ring + 0.5) * dx;
+        if (!(r > 0.25 * dx))
+          break;
+        const long n = std::max(1L, std::lround(2 * std::numbers::pi * r / dx));
+        const double area = 2 * std::numbers::pi * r * dx / double(n); // the ring's share
+        const double v = D == 3 ? area * dx : area;
+        for (long m = 0; m < n; ++m) {
+          const double th = 2 * std::numbers::pi * (double(m) + 0.5 * (ring % 2)) / double(n);
+          double x[D];
+          x[0] = cx + r * std::cos(th);
+          x[D - 1] = cz + r * std::sin(th);
+          if constexpr (D == 3)
+            x[1] = y;
+          std::array<Real, D> xr;
+          for (int d = 0; d < D; ++d)
+            xr[d] = Real(x[d]);
+          const double p = hydrostatic(x);
+          const Real rho = Real(rho0 + p / (c0 * c0));
+          ps.add(xr, Kind::ghost, rho, Real(p), Real(rho * v), std::uint8_t(2 + o));
+          ++rep.ghost;
+        }
+      }
   }
   ps.shrink_to_fit();
   if (report)

@@ -71,8 +71,18 @@ int main(int argc, char **argv) {
   std::string only;
   bool plot_only = false; // redraw the PNGs from existing work_precision.csv files
   int resolution = 0;     // cylinder_re100_2d: only this D/dx (0: all)
-  for (int i = 1; i + 1 < argc; i += 2) {
+  const char *usage = "usage: verification_study [--out DIR] [--scene NAME] [--threads N] "
+                      "[--plot-only 1] [--resolution N]\n";
+  for (int i = 1; i < argc; i += 2) {
     const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::printf("%s", usage);
+      return 0;
+    }
+    if (i + 1 >= argc) {
+      std::fprintf(stderr, "verification_study: %s needs a value\n%s", a.c_str(), usage);
+      return 2;
+    }
     if (a == "--out")
       out = argv[i + 1];
     else if (a == "--scene")
@@ -84,8 +94,7 @@ int main(int argc, char **argv) {
     else if (a == "--threads")
       omp_set_num_threads(std::atoi(argv[i + 1]));
     else {
-      std::fprintf(stderr, "usage: verification_study [--out DIR] [--scene NAME] [--threads N] "
-                           "[--plot-only 1] [--resolution N]\n");
+      std::fprintf(stderr, "verification_study: unknown option %s\n%s", a.c_str(), usage);
       return 2;
     }
   }
@@ -158,7 +167,7 @@ int main(int argc, char **argv) {
       report(d, [&] { return verify::taylor_green(n, rk4, work); });
   });
   run("cylinder_re100_2d", [&](const fs::path &d) {
-    for (int n : {10, 15, 20})
+    for (int n : {10, 12, 15, 20})
       if (resolution == 0 || resolution == n)
         report(d, [&] { return verify::cylinder(n, rk4, work); });
     // The background pressure as an option, at the coarsest resolution.
