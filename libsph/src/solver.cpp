@@ -158,7 +158,12 @@ template <int D> void Solver<D>::guard_walls() {
     if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
       continue;
     bool moved = false;
+    // Above an open top the side walls end: a particle there that is beyond a side wall's face
+    // went over the wall (a splash, removed and counted elsewhere), not through it.
+    const bool above_walls = c.tank && c.tank->open_top && double(ps_.pos[D - 1][i]) > hi[D - 1];
     for (int d = 0; d < D; ++d) {
+      if (above_walls && d != D - 1)
+        continue;
       const double x = ps_.pos[d][i];
       if (wall_lo[d] && x < lo[d]) {
         ps_.pos[d][i] = Real(2 * lo[d] - x);
