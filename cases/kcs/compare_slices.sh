@@ -33,25 +33,18 @@ set autoscale xfix
 set autoscale yfix
 set palette rgb 33,13,10
 set multiplot layout 2,3 title 'velocity slice $q, snapshot $num: $la (top) and $lb (bottom)'
-do for [c=3:5] {
-  stats '$fa' using c nooutput
-  lo = STATS_min; hi = STATS_max
-  stats '$fb' using c nooutput
-  if (STATS_min < lo) { lo = STATS_min }
-  if (STATS_max > hi) { hi = STATS_max }
-  set cbrange [lo:hi]
-  set title sprintf('%s: %s [m/s]', '$la', c == 3 ? 'u' : c == 4 ? 'v' : 'w')
-  plot '$fa' using 1:2:c with image notitle
-}
-do for [c=3:5] {
-  stats '$fa' using c nooutput
-  lo = STATS_min; hi = STATS_max
-  stats '$fb' using c nooutput
-  if (STATS_min < lo) { lo = STATS_min }
-  if (STATS_max > hi) { hi = STATS_max }
-  set cbrange [lo:hi]
-  set title sprintf('%s: %s [m/s]', '$lb', c == 3 ? 'u' : c == 4 ? 'v' : 'w')
-  plot '$fb' using 1:2:c with image notitle
+do for [row=0:1] {
+  do for [c=3:5] {
+    stats '$fa' using c nooutput
+    lo = STATS_min; hi = STATS_max
+    stats '$fb' using c nooutput
+    if (STATS_min < lo) { lo = STATS_min }
+    if (STATS_max > hi) { hi = STATS_max }
+    set cbrange [lo:hi]
+    file = row == 0 ? '$fa' : '$fb'
+    set title sprintf('%s: %s [m/s]', row == 0 ? '$la' : '$lb', c == 3 ? 'u' : c == 4 ? 'v' : 'w')
+    plot file using 1:2:c with image notitle
+  }
 }
 unset multiplot
 GP

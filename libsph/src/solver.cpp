@@ -310,6 +310,18 @@ template <int D> double Solver<D>::stable_dt() const {
   return dt;
 }
 
+// "blow-up at step S, t = T s: particle id I (kind) at (x, y, z) has ": the start of both checks'
+// messages.
+template <int D> std::string Solver<D>::blowup_at(std::size_t i) const {
+  std::ostringstream os;
+  os << "blow-up at step " << step_ << ", t = " << t_ << " s: particle id " << ps_.id[i] << " ("
+     << kind_name(ps_.kind_of(i)) << ") at (";
+  for (int d = 0; d < D; ++d)
+    os << (d ? ", " : "") << ps_.pos[d][i];
+  os << ") has ";
+  return os.str();
+}
+
 template <int D> void Solver<D>::check_finite() const {
   const double limit = phy_.c0;
   if (std::isfinite(bounds_.max_speed) && bounds_.max_speed < limit &&
@@ -323,15 +335,9 @@ template <int D> void Solver<D>::check_finite() const {
       finite = finite && std::isfinite(ps_.pos[d][i]) && std::isfinite(ps_.acc[d][i]);
     }
     if (!finite || !(std::sqrt(u2) < limit)) {
-      std::ostringstream os;
-      os << "blow-up at step " << step_ << ", t = " << t_ << " s: particle id " << ps_.id[i] << " ("
-         << kind_name(ps_.kind_of(i)) << ") at (";
-      for (int d = 0; d < D; ++d)
-        os << (d ? ", " : "") << ps_.pos[d][i];
-      os << ") has "
-         << (finite ? "speed " + std::to_string(std::sqrt(u2)) + " m/s >= c0"
-                    : std::string("a non-finite value"));
-      throw BlowUpError(os.str());
+      throw BlowUpError(blowup_at(i) +
+                        (finite ? "speed " + std::to_string(std::sqrt(u2)) + " m/s >= c0"
+                                : std::string("a non-finite value")));
     }
   }
 }
@@ -363,14 +369,10 @@ template <int D> void Solver<D>::check_step(double dt) {
     return;
   const std::size_t i = bad;
   std::ostringstream os;
-  os << "blow-up at step " << step_ << ", t = " << t_ << " s: particle id " << ps_.id[i] << " ("
-     << kind_name(ps_.kind_of(i)) << ") at (";
-  for (int d = 0; d < D; ++d)
-    os << (d ? ", " : "") << ps_.pos[d][i];
+  os << blowup_at(i);
   double u2 = 0;
   for (int d = 0; d < D; ++d)
     u2 += double(ps_.vel[d][i]) * ps_.vel[d][i];
-  os << ") has ";
   if (!std::isfinite(ps_.rho[i]) || !std::isfinite(u2) || !std::isfinite(ps_.pos[0][i]))
     os << "a non-finite value";
   else if (!(u2 < double(v2max)))

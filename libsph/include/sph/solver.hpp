@@ -104,6 +104,7 @@ private:
   void remove_splashes();
   void guard_walls();
   void check_step(double dt);
+  std::string blowup_at(std::size_t i) const;
 
   Case case_;
   Physics phy_;
