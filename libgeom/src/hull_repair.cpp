@@ -15,6 +15,7 @@
 #include <CGAL/Surface_mesh.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <set>
@@ -51,6 +52,17 @@ TriMesh check_and_repair(const TriMesh &in, const RepairOptions &opt, const std:
   auto fail = [&](const std::string &defect) { throw MeshError(file + ": " + defect); };
   if (in.faces.empty())
     fail("not a mesh: no triangles");
+  // A soup from anywhere (not only read_mesh): indices in range, coordinates finite (NaN breaks
+  // the ordering of the weld map and CGAL's predicates).
+  for (std::size_t f = 0; f < in.faces.size(); ++f)
+    for (std::uint32_t k : in.faces[f])
+      if (k >= in.vertices.size())
+        fail("face " + std::to_string(f) + " refers to vertex " + std::to_string(k) + " of " +
+             std::to_string(in.vertices.size()));
+  for (std::size_t v = 0; v < in.vertices.size(); ++v)
+    for (double x : in.vertices[v])
+      if (!std::isfinite(x))
+        fail("vertex " + std::to_string(v) + " has a non-finite coordinate");
 
   // 1. Weld coincident vertices (exact coordinates: STL repeats each vertex per face).
   std::map<Point3, std::uint32_t> index;

@@ -3,13 +3,16 @@
 //     insertions of TOML tokens, duplicated, deleted and swapped lines, swapped values;
 //   - the snapshot reader: sph::read_snapshot / read_snapshot_meta / read_snapshot_size /
 //     xdmf_entry on files written by sph::write_snapshot after bit flips, truncations, zeroed or
-//     copied ranges and overwritten words.
-// The only exceptions allowed are the documented ones (sph::CaseError, sph::SnapshotError); any
-// other exception is a failure, a crash fails the test executable, and an input that is accepted
-// must satisfy what the reader promises (ranges of the case, finite positions, valid kinds).
-//
+//     copied ranges and overwritten words;
 //   - the mesh loader: geom::read_mesh and geom::check_and_repair on a closed box written as
-//     ASCII STL, binary STL, OBJ and PLY, after the same byte mutations (geom::MeshError allowed).
+//     ASCII STL, binary STL, OBJ, ASCII PLY and binary PLY (both byte orders), after the same
+//     byte mutations. It found assimp 5.2's PLY parser hanging on a header without end_header
+//     and crashing on face indices out of range: libgeom now reads PLY itself and checks what
+//     assimp returns (hull_io.cpp).
+// The only exceptions allowed are the documented ones (sph::CaseError, sph::SnapshotError,
+// geom::MeshError, each naming the file); any other exception is a failure, a crash fails the
+// test executable, and an input that is accepted must satisfy what the reader promises (ranges of
+// the case, finite positions, valid kinds, face indices in range).
 // Budget: SPH_FUZZ_ITERATIONS (per reader; default 20000 cases, 5000 snapshots, 1000 meshes) and
 // SPH_FUZZ_SECONDS (per reader; default none) bound the run, SPH_FUZZ_SEED picks the sequence
 // (default 20261213). Iteration i uses its own generator seeded from (seed, i), so a failure is
@@ -650,12 +653,36 @@ std::vector<MeshSeed> mesh_seeds() {
   for (const auto &t : f)
     ply << "3 " << t[0] << " " << t[1] << " " << t[2] << "\n";
   out.push_back({".ply", ply.str()});
+  // Binary PLY, both byte orders: float coordinates, uchar counts, int indices.
+  for (const bool big : {false, true}) {
+    std::string b = std::string("ply\nformat ") +
+                    (big ? "binary_big_endian" : "binary_little_endian") +
+                    " 1.0\nelement vertex 8\nproperty float x\nproperty float y\nproperty float z\n"
+                    "element face 12\nproperty list uchar int vertex_indices\nend_header\n";
+    auto put = [&](const void *x, std::size_t n) {
+      std::string w(static_cast<const char *>(x), n);
+      if (big)
+        std::reverse(w.begin(), w.end());
+      b += w;
+    };
+    for (const auto &p : v)
+      for (int d = 0; d < 3; ++d) {
+        const float x = static_cast<float>(p[d]);
+        put(&x, 4);
+      }
+    for (const auto &t : f) {
+      b += '\3';
+      for (int k : t) {
+        const std::int32_t x = k;
+        put(&x, 4);
+      }
+    }
+    out.push_back({".ply", b});
+  }
   return out;
 }
 
-// DISABLED until it has been built and run once: written in the last minutes of the session, not
-// yet compiled or run (the machine was saturated); enable by removing the prefix.
-TEST(Fuzz, DISABLED_MeshLoader) {
+TEST(Fuzz, MeshLoader) {
   rel::TempDir tmp("", rel::fast_temp_base());
   const auto seeds = mesh_seeds();
   for (const auto &s : seeds) { // every seed is a closed box of volume 1
@@ -673,7 +700,7 @@ TEST(Fuzz, DISABLED_MeshLoader) {
   for (; budget.more(i) && failures < 5; ++i) {
     Rng r = budget.rng(i);
     const MeshSeed &seed = seeds[below(r, seeds.size())];
-    const bool text = seed.bytes.rfind("solid", 0) == 0 || seed.ext != ".stl";
+    const bool text = seed.bytes.find('\0') == std::string::npos; // binary STL and PLY hold NULs
     const std::string input =
         text && below(r, 2) ? mutate_case(seed.bytes, r) : mutate_snapshot(seed.bytes, r);
     const fs::path current = tmp / ("current" + seed.ext);
@@ -690,8 +717,14 @@ TEST(Fuzz, DISABLED_MeshLoader) {
             ADD_FAILURE() << "iteration " << i << ": face index " << k << " of "
                           << m.vertices.size() << " vertices";
           }
-    } catch (const geom::MeshError &) {
+    } catch (const geom::MeshError &e) {
       ++rejected;
+      const std::string what = e.what();
+      if (what.rfind(current.string() + ": ", 0) != 0) {
+        ++failures;
+        ADD_FAILURE() << "iteration " << i
+                      << ": the message does not start with the file: " << what;
+      }
     } catch (const std::exception &e) {
       ++failures;
       ADD_FAILURE() << "iteration " << i << " (seed " << budget.seed << ", " << seed.ext

@@ -6,8 +6,12 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <array>
+#include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -15,6 +19,7 @@
 #include <vector>
 
 #include "geom/box_scene.hpp"
+#include "geom/hull.hpp"
 #include "post/series.hpp"
 #include "scenes.hpp"
 #include "sph/case.hpp"
@@ -71,12 +76,16 @@ template <int D> bool in_solid(const sph::Case &c, const sph::ParticleStore<D> &
   return false;
 }
 
-template <int D> Outcome run(sph::Case c, const std::string &tag, std::int64_t max_steps = -1) {
+/// Runs the case from its box-scene fill (or from `initial`, e.g. a hull scene's fill) and
+/// checks every snapshot.
+template <int D>
+Outcome run(sph::Case c, const std::string &tag, std::int64_t max_steps = -1,
+            const sph::ParticleStore<D> *initial = nullptr) {
   Outcome o;
   o.dir = fs::temp_directory_path() / "kcs_sph_stability" / tag;
   fs::remove_all(o.dir);
   fs::create_directories(o.dir);
-  const sph::ParticleStore<D> init = geom::fill_box_scene<D>(c, nullptr);
+  const sph::ParticleStore<D> init = initial ? *initial : geom::fill_box_scene<D>(c, nullptr);
   for (std::size_t i = 0; i < init.size(); ++i)
     if (init.kind_of(i) == Kind::fluid)
       o.mass0 += init.mass[i];
@@ -197,12 +206,10 @@ TEST(Stability, StiffAcousticsDamBreak) {
 }
 
 // 3. Violent impact: the Buchner dam break hitting the far wall and the returning plunging jet,
-//    to t sqrt(g/H) = 7 (H/dx = 40).
-// Disabled: it fails. Measured: it runs to the end with no non-finite value and the mass kept,
-// but 19 fluid particles end inside the wall layers, 7 go through the wall and out of the
-// tank, and |rho/rho0 - 1| reaches 0.50 at the impact. Fixed ghost particles let the thin,
-// fast jets through; that is the next robustness fix (issue 7).
-TEST(Stability, DISABLED_ViolentImpactAndPlungingJet) {
+//    to t sqrt(g/H) = 7 (H/dx = 40). Before the wall guard (Solver::guard_walls) it failed: 19
+//    fluid particles ended inside the wall layers, 7 went through the wall and |rho/rho0 - 1|
+//    reached 0.50 at the impact. With it: 0 inside, 0 lost, 0.0199 (measured, 35 s).
+TEST(Stability, ViolentImpactAndPlungingJet) {
   sph::Case c = scene("dam_break_buchner_2d");
   const double H = 0.6;
   c.dx = H / 40;
@@ -230,6 +237,442 @@ TEST(Stability, SplashOverTheWallIsRemovedAndCounted) {
               o.inside_solid);
   EXPECT_GT(o.lost, 0.0);
   EXPECT_GT(o.mass_lost, 0.0);
+}
+
+// ---- Full forms ------------------------------------------------------------------------------
+
+/// SPH_STABILITY_FULL=1 runs the scenes below in their full form (longer simulated time, more
+/// variants) instead of CI's reduced one.
+bool full_form() {
+  const char *v = std::getenv("SPH_STABILITY_FULL");
+  return v && *v && std::string(v) != "0";
+}
+
+/// The monitor row at the end of a run and the first one.
+double first(const Outcome &o, const std::string &name) {
+  return col(o, name).front();
+}
+double last(const Outcome &o, const std::string &name) {
+  return col(o, name).back();
+}
+
+/// The open-boundary mass balance of a run, from monitors.csv and the last snapshot.
+///  - bookkeeping: the fluid particles' mass changes by what the inflow made fluid, less what the
+///    outflow took and what left the tank (mass_lost counts buffer particles too, so the change
+///    lies between in - out - lost and in - out); exact but for round-off.
+///  - the tank: mass_tank (the water between the buffers, each particle weighted by the share of
+///    its lattice cell inside) changes by the same amount, less the fluid that the measure leaves
+///    out (backed-up water that spilled upstream over the inflow buffer: no counter records it),
+///    to within one lattice layer: a layer being converted at either end of the measure shifts it
+///    against the counters by at most half a layer.
+struct OpenBalance {
+  double bookkeeping_low = 0, bookkeeping_high = 0; // Δmass_fluid - (in - out - lost), - (in - out)
+  double tank_residual = 0;                         // [kg], see above
+  double layer = 0;                                 // mass of one lattice layer across the tank
+  double mass_in = 0, mass_out = 0, mass_lost = 0, lost = 0, outside_fluid = 0;
+};
+
+template <int D> OpenBalance open_balance(const Outcome &o, const sph::Case &c) {
+  OpenBalance b;
+  b.mass_in = last(o, "mass_in");
+  b.mass_out = last(o, "mass_out");
+  b.mass_lost = last(o, "mass_lost");
+  b.lost = last(o, "lost");
+  const double d_fluid = last(o, "mass_fluid") - first(o, "mass_fluid");
+  const double net = b.mass_in - b.mass_out;
+  b.bookkeeping_low = d_fluid - (net - b.mass_lost);
+  b.bookkeeping_high = d_fluid - net;
+  // The fluid outside the tank measure at the end (weights as in libsph/src/run.cpp).
+  const auto snaps = post::list_snapshots(o.dir);
+  sph::ParticleStore<D> ps;
+  sph::SnapshotMeta m;
+  sph::read_snapshot(snaps.back(), ps, m);
+  const double dx = c.dx, a = c.tank->min[0] + c.open_boundary->inflow_length,
+               e = c.tank->max[0] - c.open_boundary->outflow_length;
+  for (std::size_t i = 0; i < ps.size(); ++i)
+    if (ps.kind_of(i) == Kind::fluid) {
+      const double x = ps.pos[0][i];
+      const double w =
+          std::clamp((x - a) / dx + 0.5, 0.0, 1.0) * std::clamp((e - x) / dx + 0.5, 0.0, 1.0);
+      b.outside_fluid += (1 - w) * ps.mass[i];
+    }
+  b.tank_residual =
+      last(o, "mass_tank") - first(o, "mass_tank") + b.outside_fluid - (net - b.mass_lost);
+  // One layer: rho0 dx times the still water's cross-section (depth, times the width in 3D).
+  double section = c.open_boundary->water_level - c.tank->min[D - 1];
+  if constexpr (D == 3)
+    section *= c.tank->max[1] - c.tank->min[1];
+  b.layer = c.density * dx * section;
+  std::printf(
+      "[ stability ] open-boundary balance: in %.6g, out %.6g, lost %.6g kg (%g particles); "
+      "d(mass_fluid) - (in - out - lost) = %.3g kg, - (in - out) = %.3g kg; tank measure "
+      "residual %.4g kg = %.3f layers (fluid outside the measure %.4g kg)\n",
+      b.mass_in, b.mass_out, b.mass_lost, b.lost, b.bookkeeping_low, b.bookkeeping_high,
+      b.tank_residual, b.tank_residual / b.layer, b.outside_fluid);
+  return b;
+}
+
+void expect_balanced(const OpenBalance &b, double fluid_mass) {
+  const double round_off = 1e-6 * fluid_mass; // float masses summed in double
+  EXPECT_GE(b.bookkeeping_low, -round_off);
+  EXPECT_LE(b.bookkeeping_high, round_off);
+  EXPECT_GE(b.tank_residual, -b.layer);
+  EXPECT_LE(b.tank_residual, b.mass_lost + b.layer); // lost buffer particles widen it upwards
+}
+
+// ---- 4. A thin body in a stream --------------------------------------------------------------
+
+/// The plate of a thin-plate run: the box [x0, x1] x [z0, z1] (z0 at or below the tank floor for
+/// a plate standing on it).
+struct Plate {
+  double x0 = 0, x1 = 0, z0 = 0, z1 = 0;
+};
+
+struct PlateFigures {
+  std::size_t snapshots = 0;
+  std::size_t inside = 0, inside_snapshots = 0; // fluid particles between the plate's faces
+  std::size_t crossings = 0; // fluid particles that changed side of the plate's mid-plane
+  std::size_t leaks = 0;     // ... that provably went through the plate
+  std::size_t unclear = 0;   // ... whose straight path crosses the plate, but which could have
+                             // gone round its end within the speed bound
+  std::size_t non_finite = 0;
+  double max_density_dev = 0, speed_bound = 0, interval = 0;
+  std::array<double, 3> worst{}; // t, x, z of the largest |rho/rho0 - 1|
+};
+
+/// The leak check. Every fluid particle is followed by its id from one snapshot to the next
+/// (interval dt). One that is on the other side of the plate's mid-plane x_c at the next snapshot
+/// crossed it: straight from a to b it would cross at the height z_c. It may have gone round the
+/// plate's end instead (over the top of a plate on the floor, under the lower edge of a hanging
+/// one, or over its top): its path is then at least the shortest path from a to b through the
+/// open part of the plane x = x_c, L = |a - e| + |e - b| with e the nearest point of the opening.
+/// A particle moves at most v dt between snapshots, with v bounded by twice the largest speed
+/// monitored over the run (sampled at the same interval); so if L > 2 v_max dt it cannot have gone
+/// round: it went through the plate (a leak). A particle that crossed through the plate's extent
+/// on the straight line but could have gone round is counted as unclear (at this interval, only
+/// near the plate's ends).
+template <int D>
+PlateFigures check_plate(const Outcome &o, const sph::Case &c, const Plate &pl, double floor_z) {
+  PlateFigures f;
+  const auto speed = col(o, "max_speed");
+  f.speed_bound = 2 * *std::max_element(speed.begin(), speed.end());
+  const double xc = 0.5 * (pl.x0 + pl.x1);
+  const bool on_floor = pl.z0 <= floor_z + 1e-12;
+  auto blocked = [&](double z) { return z < pl.z1 && (on_floor || z > pl.z0); };
+  // The openings of the mid-plane: above the plate, and below it for a hanging plate.
+  auto round_path = [&](double xa, double za, double xb, double zb, double zc) {
+    auto via = [&](double ze) {
+      return std::hypot(xc - xa, ze - za) + std::hypot(xb - xc, zb - ze);
+    };
+    double L = via(std::max(zc, pl.z1));
+    if (!on_floor)
+      L = std::min(L, via(std::min(zc, pl.z0)));
+    return L;
+  };
+  std::vector<float> px, pz;
+  std::vector<std::uint8_t> seen;
+  double t_prev = 0;
+  const auto snaps = post::list_snapshots(o.dir);
+  for (const auto &file : snaps) {
+    sph::ParticleStore<D> ps;
+    sph::SnapshotMeta m;
+    sph::read_snapshot(file, ps, m);
+    const double dt = m.time - t_prev;
+    if (f.snapshots > 0)
+      f.interval = std::max(f.interval, dt);
+    std::vector<std::uint8_t> now(seen.size(), 0);
+    std::size_t inside_now = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.kind_of(i) != Kind::fluid)
+        continue;
+      const double x = ps.pos[0][i], z = ps.pos[D - 1][i];
+      bool finite = std::isfinite(ps.rho[i]) && std::isfinite(ps.p[i]);
+      for (int d = 0; d < D; ++d)
+        finite = finite && std::isfinite(ps.pos[d][i]) && std::isfinite(ps.vel[d][i]);
+      f.non_finite += !finite;
+      if (!finite)
+        continue;
+      const double dev = std::abs(ps.rho[i] / c.density - 1.0);
+      if (dev > f.max_density_dev) {
+        f.max_density_dev = dev;
+        f.worst = {m.time, x, z};
+      }
+      // Inside: between the faces, no margin (the plate is 1 or 2 dx thick; the lattice puts the
+      // fluid dx/2 outside its faces, its ghost columns dx/2 inside).
+      inside_now += x > pl.x0 && x < pl.x1 && blocked(z);
+      const std::uint32_t id = ps.id[i];
+      if (id >= seen.size()) {
+        seen.resize(id + 1, 0);
+        now.resize(id + 1, 0);
+        px.resize(id + 1);
+        pz.resize(id + 1);
+      }
+      if (seen[id] && (px[id] < xc) != (x < xc)) {
+        ++f.crossings;
+        const double xa = px[id], za = pz[id];
+        const double zc = za + (xc - xa) * (z - za) / (x - xa);
+        if (blocked(zc)) {
+          if (round_path(xa, za, x, z, zc) > f.speed_bound * dt) {
+            ++f.leaks;
+            if (f.leaks <= 5)
+              std::printf("[ stability ] leak: particle %u from (%.4f, %.4f) at t = %.3f s to "
+                          "(%.4f, %.4f) at t = %.3f s\n",
+                          id, xa, za, t_prev, x, z, m.time);
+          } else
+            ++f.unclear;
+        }
+      }
+      now[id] = 1;
+      px[id] = static_cast<float>(x);
+      pz[id] = static_cast<float>(z);
+    }
+    seen.swap(now);
+    f.inside += inside_now;
+    f.inside_snapshots += inside_now > 0;
+    ++f.snapshots;
+    t_prev = m.time;
+  }
+  std::printf("[ stability ] plate [%.3f, %.3f] x [%.3f, %.3f]: %zu snapshots %.3g s apart, speed "
+              "bound %.3g m/s; %zu fluid particles inside (in %zu snapshots), %zu crossings of "
+              "its plane, %zu leaks through it, %zu unclear; max |rho/rho0 - 1| %.4f (t = %.2f s "
+              "at x = %.3f, z = %.3f m), non-finite %zu\n",
+              pl.x0, pl.x1, pl.z0, pl.z1, f.snapshots, f.interval, f.speed_bound, f.inside,
+              f.inside_snapshots, f.crossings, f.leaks, f.unclear, f.max_density_dev, f.worst[0],
+              f.worst[1], f.worst[2], f.non_finite);
+  return f;
+}
+
+struct PlateRun {
+  Outcome run;
+  PlateFigures plate;
+  OpenBalance balance;
+  double density_bound = 0;
+};
+
+/// The thin-plate scene (cases/stability/thin_plate_2d.toml) with its plate `thickness_dx` dx
+/// thick, hanging from above the surface down to half the depth (the case's) or standing on the
+/// floor up to half the depth (on_floor), run to t_end.
+PlateRun thin_plate(double thickness_dx, bool on_floor, double t_end, const std::string &tag) {
+  sph::Case c = sph::read_case(verify::source_dir() / "cases" / "stability" / "thin_plate_2d.toml");
+  c.t_end = t_end;
+  sph::ObstacleSpec &o = c.obstacles.at(0);
+  o.max[0] = o.min[0] + thickness_dx * c.dx;
+  const double depth = c.open_boundary->water_level - c.tank->min[1];
+  if (on_floor) {
+    o.min[1] = c.tank->min[1];
+    o.max[1] = c.tank->min[1] + 0.5 * depth;
+  }
+  PlateRun r;
+  r.run = run<2>(c, tag);
+  r.plate = check_plate<2>(r.run, c, {o.min[0], o.max[0], o.min[1], o.max[1]}, c.tank->min[1]);
+  r.balance = open_balance<2>(r.run, c);
+  // Bound: twice the largest static plus dynamic compression the flow can produce,
+  // (g H + U^2 / 2) / c0^2 with the case's expected depth (the backed-up level) and speed (the
+  // jet past the plate's end); twice, for the acoustic waves of the weakly compressible model (a
+  // wave reflected at a wall doubles).
+  const double c0 = sph::sound_speed(c);
+  r.density_bound =
+      2 * (9.81 * c.expected_depth + 0.5 * c.expected_velocity * c.expected_velocity) / (c0 * c0);
+  std::printf("[ stability ] %s: plate %.3g dx thick, %s; wall %.1f s; max |rho/rho0 - 1| %.4f "
+              "(bound %.4f)\n",
+              tag.c_str(), thickness_dx, on_floor ? "on the floor" : "hanging", r.run.run.wall_s,
+              r.plate.max_density_dev, r.density_bound);
+  return r;
+}
+
+void expect_no_leak(const PlateRun &r) {
+  EXPECT_EQ(r.plate.non_finite, 0u);
+  EXPECT_LE(r.plate.max_density_dev, r.density_bound);
+  EXPECT_EQ(r.plate.inside, 0u);
+  EXPECT_EQ(r.plate.leaks, 0u);
+  EXPECT_GT(r.plate.crossings, 0u); // the stream does pass the plate's plane (under it)
+  expect_balanced(r.balance, first(r.run, "mass_fluid"));
+}
+
+// 4. A plate thinner than the kernel support (2 dx; the support 2h is 4 dx) hanging into a
+//    stream, from above the surface down to half the depth: the stream goes under it. CI: to
+//    t = 4 s (the ramp, 1 s, and 3 s of flow); full form (SPH_STABILITY_FULL=1): to t = 11 s, and
+//    the plate 1 dx thick as well. Measured, full form: no leak and nothing inside at either
+//    thickness, but the density bound fails late in the run (0.061 at 2 dx, 0.148 at 1 dx, from
+//    t = 8.6 and 5.7 s), at the floor by the outflow, where the jet from under the plate arrives
+//    at 4 m/s, and at the top of the inflow buffer, over which the backed-up water spills out.
+TEST(Stability, ThinPlateInAStream) {
+  const bool full = full_form();
+  const PlateRun r2 = thin_plate(2, false, full ? 11.0 : 4.0, "thin_plate_2dx");
+  expect_no_leak(r2);
+  if (full) {
+    const PlateRun r1 = thin_plate(1, false, 11.0, "thin_plate_1dx");
+    expect_no_leak(r1);
+  }
+}
+
+// 4b. The same plate standing on the floor (a sharp-crested weir): the stream goes over it.
+// Disabled: it fails. Measured (d/dx = 25, to t = 11 s, SPH_STABILITY_FULL=1): no non-finite
+// value, the density within its bound (0.012; 1 dx: 0.014), the balance kept, but fluid slides
+// along the floor under the plate: 86 particles through the plate 2 dx thick, 231 through the
+// plate 1 dx thick, seen between the plate's faces below the floor's face 196 and 283 times. The
+// wall guard (libsph/src/solver.cpp, guard_walls) puts a particle that stepped into an obstacle
+// back across the box face nearest to it; at the foot of the plate that is the bottom face, which
+// lies on the tank floor, so the particle is put below the floor (then back above it by the floor's
+// guard) still between the plate's faces, and the pressure difference across the plate moves it
+// along. Run it with --gtest_also_run_disabled_tests (SPH_STABILITY_FULL=1: to t = 11 s, 1 dx
+// as well).
+TEST(Stability, DISABLED_ThinPlateOnTheFloor) {
+  const bool full = full_form();
+  const PlateRun r2 = thin_plate(2, true, full ? 11.0 : 6.0, "thin_weir_2dx");
+  expect_no_leak(r2);
+  if (full) {
+    const PlateRun r1 = thin_plate(1, true, 11.0, "thin_weir_1dx");
+    expect_no_leak(r1);
+  }
+}
+
+// ---- 6. KCS at Fr = 0.6, coarse, impulsive start ---------------------------------------------
+
+/// Inside a closed mesh: a vertical ray from the point upwards crosses its surface an odd number
+/// of times. The triangles are bucketed on a grid in x-y by their projected bounding boxes, so a
+/// query tests only those above its column.
+class MeshInside {
+public:
+  MeshInside(const geom::TriMesh &m, double cell) : m_(m), cell_(cell) {
+    lo_ = {1e300, 1e300, 1e300};
+    hi_ = {-1e300, -1e300, -1e300};
+    for (const auto &p : m.vertices)
+      for (int d = 0; d < 3; ++d) {
+        lo_[d] = std::min(lo_[d], p[d]);
+        hi_[d] = std::max(hi_[d], p[d]);
+      }
+    nx_ = static_cast<std::size_t>((hi_[0] - lo_[0]) / cell_) + 1;
+    ny_ = static_cast<std::size_t>((hi_[1] - lo_[1]) / cell_) + 1;
+    bucket_.resize(nx_ * ny_);
+    for (std::uint32_t f = 0; f < m.faces.size(); ++f) {
+      double a[2] = {1e300, 1e300}, b[2] = {-1e300, -1e300};
+      for (auto v : m.faces[f])
+        for (int d = 0; d < 2; ++d) {
+          a[d] = std::min(a[d], m.vertices[v][d]);
+          b[d] = std::max(b[d], m.vertices[v][d]);
+        }
+      for (std::size_t i = col(a[0], 0, nx_); i <= col(b[0], 0, nx_); ++i)
+        for (std::size_t j = col(a[1], 1, ny_); j <= col(b[1], 1, ny_); ++j)
+          bucket_[i * ny_ + j].push_back(f);
+    }
+  }
+  bool inside(double x, double y, double z) const {
+    if (x < lo_[0] || x > hi_[0] || y < lo_[1] || y > hi_[1] || z < lo_[2] || z > hi_[2])
+      return false;
+    int crossings = 0;
+    for (std::uint32_t f : bucket_[col(x, 0, nx_) * ny_ + col(y, 1, ny_)]) {
+      const auto &A = m_.vertices[m_.faces[f][0]], &B = m_.vertices[m_.faces[f][1]],
+                 &C = m_.vertices[m_.faces[f][2]];
+      auto edge = [&](const geom::Point3 &p, const geom::Point3 &q) {
+        return (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0]);
+      };
+      const double e0 = edge(A, B), e1 = edge(B, C), e2 = edge(C, A);
+      const double area = e0 + e1 + e2; // twice the signed projected area
+      if (area == 0 || !((e0 >= 0 && e1 >= 0 && e2 >= 0) || (e0 <= 0 && e1 <= 0 && e2 <= 0)))
+        continue;
+      const double zf = (e1 * A[2] + e2 * B[2] + e0 * C[2]) / area; // the face's z above (x, y)
+      crossings += zf > z;
+    }
+    return crossings % 2 == 1;
+  }
+  /// Inside by more than `margin`: the point and its six neighbours `margin` away along the axes
+  /// are all inside (implied by a distance over `margin` to a locally flat surface).
+  bool deep_inside(double x, double y, double z, double margin) const {
+    if (!inside(x, y, z))
+      return false;
+    for (int d = 0; d < 3; ++d)
+      for (double s : {-margin, margin}) {
+        double q[3] = {x, y, z};
+        q[d] += s;
+        if (!inside(q[0], q[1], q[2]))
+          return false;
+      }
+    return true;
+  }
+
+private:
+  std::size_t col(double v, int d, std::size_t n) const {
+    const double k = std::floor((v - lo_[d]) / cell_);
+    return static_cast<std::size_t>(std::clamp(k, 0.0, double(n - 1)));
+  }
+  const geom::TriMesh &m_;
+  double cell_;
+  std::array<double, 3> lo_, hi_;
+  std::size_t nx_ = 1, ny_ = 1;
+  std::vector<std::vector<std::uint32_t>> bucket_;
+};
+
+// 6. The KCS at Fr = 0.6 on the coarsest sensible lattice (dx = 0.04 m, 300 k particles), started
+//    impulsively (cases/kcs/fr060_impulsive_coarse.toml: no ramp; the inflow buffer starts at U
+//    against water at rest). kcs-prep's fill (libgeom) and the solver run in-process. CI: to
+//    t = 0.2 s (the start's pressure front runs the tank's length; 144 steps); full form
+//    (SPH_STABILITY_FULL=1): to t = 2 s, the case's t_end. Measured, full form: it fails. From
+//    t = 0.4 s fluid gets into the hull through its flat bottom (22 to 35 particles deeper than
+//    dx/2 in the snapshots to 0.69 s; the hull has no wall guard), and at t = 0.688 s one of them,
+//    inside the hollow hull near midship, reaches c0 and stops the run (blow-up).
+TEST(Stability, KcsFr060ImpulsiveStart) {
+  const bool full = full_form();
+  sph::Case c =
+      sph::read_case(verify::source_dir() / "cases" / "kcs" / "fr060_impulsive_coarse.toml");
+  ASSERT_TRUE(c.open_boundary && c.hull);
+  ASSERT_EQ(c.open_boundary->ramp_time, 0.0);
+  if (!full) {
+    c.t_end = 0.2;
+    c.snapshot_interval = 0.05;
+  }
+  const auto t0 = std::chrono::steady_clock::now();
+  const geom::Hull hull = geom::prepare_hull(c);
+  geom::HullSceneReport rep;
+  const sph::ParticleStore<3> init = geom::fill_hull_scene(c, hull, &rep);
+  const double fill_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const Outcome o = run<3>(c, full ? "kcs_fr060_impulsive_full" : "kcs_fr060_impulsive", -1, &init);
+  EXPECT_GE(o.run.t, c.t_end - 1e-9);
+  EXPECT_EQ(o.non_finite, 0u);
+
+  // Fluid inside the hull by more than dx/2 (kcs-prep leaves every fluid particle at least dx/2
+  // from it), at every snapshot; the hull (a mesh) has no wall guard.
+  const MeshInside mesh(hull.mesh, 2 * c.dx);
+  std::size_t inside = 0, inside_any = 0, snaps = 0;
+  for (const auto &f : post::list_snapshots(o.dir)) {
+    sph::ParticleStore<3> ps;
+    sph::SnapshotMeta m;
+    sph::read_snapshot(f, ps, m);
+    std::size_t in_now = 0, any_now = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.kind_of(i) != Kind::fluid)
+        continue;
+      const double x = ps.pos[0][i], y = ps.pos[1][i], z = ps.pos[2][i];
+      if (!mesh.inside(x, y, z))
+        continue;
+      ++any_now;
+      in_now += mesh.deep_inside(x, y, z, 0.5 * c.dx);
+    }
+    std::printf("[ stability ] KCS t = %.3f s: %zu fluid particles inside the hull by more than "
+                "dx/2 (%zu inside at all)\n",
+                m.time, in_now, any_now);
+    inside += in_now;
+    inside_any += any_now;
+    ++snaps;
+  }
+  EXPECT_EQ(inside, 0u);
+
+  // Density: the start's pressure front, |rho/rho0 - 1| = U / c0, doubled where it reflects (at
+  // the bow), plus the hydrostatic compression g H / c0^2 at the bottom.
+  const double c0 = sph::sound_speed(c), U = c.open_boundary->velocity;
+  const double bound = 2 * U / c0 + 9.81 * c.expected_depth / (c0 * c0);
+  EXPECT_LE(o.max_density_dev, bound);
+  const OpenBalance b = open_balance<3>(o, c);
+  expect_balanced(b, first(o, "mass_fluid"));
+  const auto speed = col(o, "max_speed");
+  std::printf("[ stability ] KCS Fr = 0.6 impulsive: fill %.1f s, run %.1f s (%lld steps, %zu "
+              "particles, %.3g particle-steps/s) to t = %.3g s; max |rho/rho0 - 1| %.4f (bound "
+              "%.4f); largest speed %.3g m/s (U = %.3g); %zu inside the hull over %zu snapshots "
+              "(%zu inside at all); lost %g\n",
+              fill_s, o.run.wall_s, static_cast<long long>(o.run.steps), o.run.particles,
+              o.run.particle_steps_per_s, o.run.t, o.max_density_dev, bound,
+              *std::max_element(speed.begin(), speed.end()), U, inside, snaps, inside_any, b.lost);
 }
 
 } // namespace
