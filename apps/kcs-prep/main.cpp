@@ -1,6 +1,7 @@
 // kcs-prep: fills the numerical tank of a case with particles. Writes DIR/particles.h5 (the
 // snapshot format sph-run reads), DIR/particles.xdmf (ParaView), DIR/prep_report.txt and, for a
-// case with a [geometry.hull], DIR/hull.vtk (the placed, extruded hull surface).
+// case with a [geometry.hull], DIR/hull.vtk (the placed, extruded hull surface) and
+// DIR/hull_distance.h5 (its signed distance field, for sph-run's wall guard).
 #include <sys/resource.h>
 
 #include <chrono>
@@ -162,14 +163,16 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
                r.kernel_checked, r.kernel_min, r.kernel_min_at[0], r.kernel_min_at[1],
                r.kernel_min_at[2], r.kernel_mean, r.kernel_below, r.kernel_threshold);
   write_particles<3>(c, out, ps, r.box.h, r.box.c0);
+  sph::write_solid_distance(out / "hull_distance.h5", r.distance);
   geom::write_vtk(out / "hull.vtk", hull.mesh, "kcs-prep hull surface (tank axes) of " + c.name);
   const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   text += line("time        %.1f s (fill %.1f s, writing %.1f s), peak memory %.0f MiB\n", t_all,
                t_fill, t_all - t_fill, peak_rss_mib());
   std::fputs(text.c_str(), stdout);
   write_text(out / "prep_report.txt", text);
-  std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView), %s/hull.vtk\n", out.c_str(),
-              out.c_str(), out.c_str());
+  std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView), %s/hull.vtk, "
+              "%s/hull_distance.h5 (the hull's signed distance, for sph-run's wall guard)\n",
+              out.c_str(), out.c_str(), out.c_str(), out.c_str());
   return 0;
 }
 

@@ -436,8 +436,14 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
     rep.kernel_mean = cand.empty() ? 0 : total / double(cand.size());
   }
   say("kernel check", 1);
+  rep.distance.origin = site(0, 0, 0);
+  rep.distance.spacing = dx;
+  rep.distance.n = {nx, ny, nz};
+  rep.distance.body = hull_body;
+  rep.distance.exact_within = support;
+  rep.distance.phi = std::move(sd);
   if (report)
-    *report = rep;
+    *report = std::move(rep);
   return ps;
 }
 

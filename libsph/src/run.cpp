@@ -190,6 +190,22 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   const std::int64_t step0 = opt.resume ? meta.step : 0;
   Solver<D> solver(c, std::move(ps), t0, step0,
                    opt.resume ? meta.counters : std::map<std::string, double>{});
+  if constexpr (D == 3)
+    if (c.hull) {
+      // The hull's wall guard needs its distance field, which kcs-prep writes beside the
+      // particles.
+      const fs::path f = opt.out_dir / "hull_distance.h5";
+      if (!fs::exists(f))
+        throw SnapshotError(f, "missing: the hull's signed distance field for the wall guard "
+                               "(kcs-prep writes it beside particles.h5; run kcs-prep again)");
+      SolidDistance field = read_solid_distance(f);
+      if (field.body != int(2 + c.obstacles.size()))
+        throw SnapshotError(f, "body index " + std::to_string(field.body) +
+                                   ", but the case's hull "
+                                   "is body " +
+                                   std::to_string(2 + c.obstacles.size()));
+      solver.guard_solid(std::move(field));
+    }
 
   SnapshotMeta out_meta;
   out_meta.dx = c.dx;

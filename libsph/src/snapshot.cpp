@@ -1,5 +1,6 @@
 // HDF5 snapshots and the XDMF index; see sph/snapshot.hpp for the layout.
 #include "sph/snapshot.hpp"
+#include "sph/solid_distance.hpp"
 
 #include <hdf5.h>
 
@@ -745,6 +746,83 @@ void write_xdmf(const std::filesystem::path &xdmf_file, const std::vector<XdmfEn
     if (!out)
       c.fail("cannot write temporary file '" + tmp.string() + "'");
   });
+}
+
+// ---- the solid distance field (sph/solid_distance.hpp) --------------------------------------
+
+void write_solid_distance(const std::filesystem::path &file, const SolidDistance &field) {
+  silence_hdf5();
+  const Ctx c{file};
+  const std::int64_t nx = field.n[0], ny = field.n[1], nz = field.n[2];
+  if (nx < 2 || ny < 2 || nz < 2 || field.phi.size() != std::size_t(nx * ny * nz) ||
+      !(field.spacing > 0))
+    c.fail("solid distance field is not a lattice of at least 2 x 2 x 2 samples");
+  write_atomically(file, [&](const fs::path &tmp) {
+    Hid fapl = c.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create property list");
+    c.check(H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST),
+            "cannot set the file format version");
+    Hid f = c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose,
+                    "cannot create temporary file '" + tmp.string() + "'");
+    write_string_attr(c, f, "format", solid_distance_format);
+    write_attr(c, f, "origin_x", field.origin[0]);
+    write_attr(c, f, "origin_y", field.origin[1]);
+    write_attr(c, f, "origin_z", field.origin[2]);
+    write_attr(c, f, "spacing", field.spacing);
+    write_attr(c, f, "n_y", ny);
+    write_attr(c, f, "n_z", nz);
+    write_attr(c, f, "body", field.body);
+    write_attr(c, f, "exact_within", field.exact_within);
+    write_dataset(c, f, "distance", field.phi.data(), hsize_t(ny * nz), hsize_t(nx),
+                  deflate_available());
+    c.check(H5Fflush(f, H5F_SCOPE_GLOBAL), "cannot flush file");
+    c.check(f.close(), "cannot close file");
+  });
+}
+
+SolidDistance read_solid_distance(const std::filesystem::path &file) {
+  silence_hdf5();
+  const Ctx c{file};
+  Hid f = open_file(c);
+  const std::string format = read_string_attr(c, f, "format");
+  if (format != solid_distance_format)
+    c.fail("wrong format '" + format + "', expected '" + solid_distance_format + "'");
+  SolidDistance s;
+  s.origin = {read_attr<double>(c, f, "origin_x"), read_attr<double>(c, f, "origin_y"),
+              read_attr<double>(c, f, "origin_z")};
+  s.spacing = read_attr<double>(c, f, "spacing");
+  const std::int64_t ny = read_attr<std::int64_t>(c, f, "n_y"),
+                     nz = read_attr<std::int64_t>(c, f, "n_z");
+  s.body = read_attr<int>(c, f, "body");
+  s.exact_within = read_attr<double>(c, f, "exact_within");
+  for (double v : {s.origin[0], s.origin[1], s.origin[2], s.exact_within})
+    if (!std::isfinite(v))
+      c.fail("non-finite origin or exact_within");
+  if (!(s.spacing > 0) || !std::isfinite(s.spacing))
+    c.fail("spacing must be positive and finite");
+  if (ny < 2 || nz < 2 || ny > (1 << 20) || nz > (1 << 20))
+    c.fail("n_y and n_z must lie in [2, 2^20]");
+  if (s.body < 0 || s.body > 255)
+    c.fail("body must lie in [0, 255]");
+  Hid ds = open_dataset(c, f, "/distance");
+  const auto dims = shape_of(c, ds, "/distance");
+  if (dims[1] > (hsize_t(1) << 20) || dims[0] * dims[1] > (hsize_t(1) << 31))
+    c.fail("dataset '/distance' is too large (" + std::to_string(dims[0]) + " x " +
+           std::to_string(dims[1]) + ")");
+  if (dims[0] != hsize_t(ny * nz) || dims[1] < 2)
+    c.fail("dataset '/distance' has shape " + std::to_string(dims[0]) + " x " +
+           std::to_string(dims[1]) + ", expected (n_y n_z) = " + std::to_string(ny * nz) +
+           " x n_x (n_x >= 2)");
+  Hid type = c.check(H5Dget_type(ds), H5Tclose, "cannot get type of '/distance'");
+  if (H5Tget_class(type) != H5T_FLOAT)
+    c.fail("dataset '/distance' is not floating point");
+  s.n = {std::int64_t(dims[1]), ny, nz};
+  s.phi.resize(std::size_t(dims[0] * dims[1]));
+  c.check(H5Dread(ds, H5T_NATIVE_FLOAT, H5S_ALL, H5S_ALL, H5P_DEFAULT, s.phi.data()),
+          "cannot read dataset '/distance'");
+  for (std::size_t k = 0; k < s.phi.size(); ++k)
+    if (!std::isfinite(s.phi[k]))
+      c.fail("non-finite distance at sample " + std::to_string(k));
+  return s;
 }
 
 template void write_snapshot<2>(const std::filesystem::path &, const ParticleStore<2> &,

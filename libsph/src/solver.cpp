@@ -136,9 +136,21 @@ template <int D> std::map<std::string, double> Solver<D>::counters() const {
 }
 
 // The wall guard (see wall_guard_needed): fluid particles beyond a wall face of the tank or inside
-// an obstacle are mirrored back across the face they crossed (the nearest one), and their
-// velocity into the solid is removed. A step moves a particle by far less than dx (the CFL
-// limit), so the nearest face is the one crossed, even for a plate one dx thick.
+// an obstacle are mirrored back across the face they crossed, and their velocity into the solid
+// is removed. The face crossed is found from the particle's position at the step start (pos0):
+// among the faces it was outside of then, the one it is least deep behind now. A particle that
+// was already inside at the step start (put there by another solid's guard) leaves by the nearest
+// face that does not lie on a tank wall, so that the foot of a plate standing on the floor is
+// never chosen (the particle would land under the floor, still inside the plate).
+template <int D> void Solver<D>::guard_solid(SolidDistance field) {
+  if (D != 3)
+    throw CaseError(case_.file.string() + ": a solid distance field is for 3D scenes");
+  if (field.empty())
+    throw CaseError(case_.file.string() + ": the solid distance field is empty");
+  solid_ = std::move(field);
+  feat_.wall_guard = true;
+}
+
 template <int D> void Solver<D>::guard_walls() {
   const Case &c = case_;
   bool wall_lo[D] = {}, wall_hi[D] = {};
@@ -151,6 +163,7 @@ template <int D> void Solver<D>::guard_walls() {
       wall_lo[d] = !open_x && !(D == 3 && d == 1 && c.tank->symmetry_min_y);
       wall_hi[d] = !open_x && !(d == D - 1 && c.tank->open_top);
     }
+  const double on_wall = 0.5 * c.dx; // an obstacle face this close to a tank wall lies on it
   const std::size_t n = ps_.size();
   std::uint64_t count = 0;
 #pragma omp parallel for schedule(static) reduction(+ : count)
@@ -176,58 +189,92 @@ template <int D> void Solver<D>::guard_walls() {
       }
     }
     for (const ObstacleSpec &o : c.obstacles) {
-      double x[D];
+      double x[D], x0[D];
       bool in = true;
       for (int d = 0; d < D; ++d) {
         x[d] = ps_.pos[d][i];
+        x0[d] = ps_.pos0[d][i];
         in = in && x[d] > o.min[d] && x[d] < o.max[d];
       }
       if (!in)
         continue;
-      // The nearest face of the box (for a cylinder: of its end faces, in 3D).
-      int face_d = -1;
-      double depth = 1e300, face = 0;
-      for (int d = 0; d < D; ++d) {
-        if (o.shape == ObstacleShape::cylinder && d != 1)
-          continue;
-        if (o.shape == ObstacleShape::cylinder && D == 2)
-          continue;
-        if (x[d] - o.min[d] < depth) {
-          depth = x[d] - o.min[d];
-          face_d = d;
-          face = o.min[d];
-        }
-        if (o.max[d] - x[d] < depth) {
-          depth = o.max[d] - x[d];
-          face_d = d;
-          face = o.max[d];
-        }
-      }
-      if (o.shape == ObstacleShape::cylinder) {
-        const double cx = 0.5 * (o.min[0] + o.max[0]), cz = 0.5 * (o.min[D - 1] + o.max[D - 1]);
-        const double R = 0.5 * (o.max[0] - o.min[0]);
-        const double ex = x[0] - cx, ez = x[D - 1] - cz, r = std::hypot(ex, ez);
-        if (!(r < R))
-          continue;
-        if (R - r < depth && r > 0) { // out through the curved face, radially
-          const double s = (2 * R - r) / r, nx = ex / r, nz = ez / r;
-          ps_.pos[0][i] = Real(cx + s * ex);
-          ps_.pos[D - 1][i] = Real(cz + s * ez);
-          const double un = ps_.vel[0][i] * nx + ps_.vel[D - 1][i] * nz;
-          if (un < 0) {
-            ps_.vel[0][i] -= Real(un * nx);
-            ps_.vel[D - 1][i] -= Real(un * nz);
-          }
-          moved = true;
-          continue;
-        }
-      }
-      if (face_d < 0)
+      const bool cylinder = o.shape == ObstacleShape::cylinder;
+      const double cx = 0.5 * (o.min[0] + o.max[0]), cz = 0.5 * (o.min[D - 1] + o.max[D - 1]);
+      const double R = 0.5 * (o.max[0] - o.min[0]);
+      const double ex = x[0] - cx, ez = x[D - 1] - cz, r = std::hypot(ex, ez);
+      if (cylinder && !(r < R))
         continue;
-      ps_.pos[face_d][i] = Real(2 * face - x[face_d]);
-      ps_.vel[face_d][i] = face == o.min[face_d] ? std::min(ps_.vel[face_d][i], Real(0))
-                                                 : std::max(ps_.vel[face_d][i], Real(0));
+      // Candidate faces: 2 d (min face of axis d), 2 d + 1 (max face), 2 D (a cylinder's curved
+      // face). A cylinder's flat faces are its end faces (axis y, 3D only).
+      int best = -1, best_rank = 3;
+      double best_depth = 1e300;
+      auto consider = [&](int face, double depth, bool crossed, bool lies_on_wall) {
+        const int rank = crossed ? 0 : lies_on_wall ? 2 : 1;
+        if (rank < best_rank || (rank == best_rank && depth < best_depth)) {
+          best = face;
+          best_rank = rank;
+          best_depth = depth;
+        }
+      };
+      for (int d = 0; d < D; ++d) {
+        if (cylinder && (D == 2 || d != 1))
+          continue;
+        const bool on_lo = c.tank && wall_lo[d] && o.min[d] <= lo[d] + on_wall;
+        const bool on_hi = c.tank && wall_hi[d] && o.max[d] >= hi[d] - on_wall;
+        consider(2 * d, x[d] - o.min[d], x0[d] <= o.min[d], on_lo);
+        consider(2 * d + 1, o.max[d] - x[d], x0[d] >= o.max[d], on_hi);
+      }
+      if (cylinder)
+        consider(2 * D, R - r, std::hypot(x0[0] - cx, x0[D - 1] - cz) >= R, false);
+      if (best < 0)
+        continue;
+      if (best == 2 * D) { // out through the curved face, radially
+        if (!(r > 0))
+          continue;
+        const double s = (2 * R - r) / r, nx = ex / r, nz = ez / r;
+        ps_.pos[0][i] = Real(cx + s * ex);
+        ps_.pos[D - 1][i] = Real(cz + s * ez);
+        const double un = ps_.vel[0][i] * nx + ps_.vel[D - 1][i] * nz;
+        if (un < 0) {
+          ps_.vel[0][i] -= Real(un * nx);
+          ps_.vel[D - 1][i] -= Real(un * nz);
+        }
+      } else {
+        const int d = best / 2;
+        const double face = best % 2 ? o.max[d] : o.min[d];
+        ps_.pos[d][i] = Real(2 * face - x[d]);
+        ps_.vel[d][i] =
+            best % 2 ? std::max(ps_.vel[d][i], Real(0)) : std::min(ps_.vel[d][i], Real(0));
+      }
       moved = true;
+    }
+    if constexpr (D == 3) {
+      // The hull: inside where its signed distance is negative; mirrored back along the
+      // distance gradient (the outward normal of the nearest surface).
+      if (solid_) {
+        const std::array<double, 3> x{ps_.pos[0][i], ps_.pos[1][i], ps_.pos[2][i]};
+        double phi;
+        if (solid_->value(x, phi) && phi < 0) {
+          std::array<double, 3> g = solid_->gradient(x);
+          const double gn = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+          if (gn > 1e-6) {
+            double un = 0;
+            for (int d = 0; d < 3; ++d) {
+              g[d] /= gn;
+              ps_.pos[d][i] = Real(x[d] - 2 * phi * g[d]);
+              un += ps_.vel[d][i] * g[d];
+            }
+            if (un < 0)
+              for (int d = 0; d < 3; ++d)
+                ps_.vel[d][i] -= Real(un * g[d]);
+            if (feat_.symmetry_plane && ps_.pos[1][i] < grid_.symmetry_plane()) {
+              ps_.pos[1][i] = Real(2) * grid_.symmetry_plane() - ps_.pos[1][i];
+              ps_.vel[1][i] = -ps_.vel[1][i];
+            }
+            moved = true;
+          }
+        }
+      }
     }
     count += moved;
   }

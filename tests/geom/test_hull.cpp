@@ -17,6 +17,7 @@
 #include "geom/hull.hpp"
 #include "sph/case.hpp"
 #include "sph/snapshot.hpp"
+#include "sph/solid_distance.hpp"
 
 namespace fs = std::filesystem;
 using geom::Point3;
@@ -366,6 +367,39 @@ TEST(HullScene, SphereVolumeGhostShellAndKernelSum) {
   EXPECT_GE(r.min_fluid_distance, 0.5 * dx * (1 - 1e-3));
   EXPECT_GT(r.kernel_checked, 500u);
   EXPECT_GE(r.kernel_min, 0.98);
+  // The distance field for the solver's hull guard: at its samples within 2h of the surface, the
+  // distance to the sphere (centre from the placed mesh), less the faceting of the mesh.
+  const sph::SolidDistance &f = r.distance;
+  ASSERT_FALSE(f.empty());
+  EXPECT_EQ(f.body, 2);
+  EXPECT_EQ(f.exact_within, h2);
+  Point3 lo{1e9, 1e9, 1e9}, hi{-1e9, -1e9, -1e9};
+  for (const Point3 &v : hull.mesh.vertices)
+    for (int d = 0; d < 3; ++d) {
+      lo[d] = std::min(lo[d], v[d]);
+      hi[d] = std::max(hi[d], v[d]);
+    }
+  const Point3 ctr{0.5 * (lo[0] + hi[0]), 0.0, 0.5 * (lo[2] + hi[2])};
+  double worst = 0;
+  std::size_t near = 0, inside = 0;
+  for (std::int64_t k = 0; k < f.n[2]; ++k)
+    for (std::int64_t j = 0; j < f.n[1]; ++j)
+      for (std::int64_t i = 0; i < f.n[0]; ++i) {
+        const Point3 x{f.origin[0] + double(i) * f.spacing, f.origin[1] + double(j) * f.spacing,
+                       f.origin[2] + double(k) * f.spacing};
+        const double exact = std::hypot(x[0] - ctr[0], x[1] - ctr[1], x[2] - ctr[2]) - R;
+        const double phi = f.phi[std::size_t((k * f.n[1] + j) * f.n[0] + i)];
+        EXPECT_EQ(phi < 0, exact < 0) << "sign at (" << x[0] << ", " << x[1] << ", " << x[2] << ")";
+        if (std::abs(exact) < h2) {
+          worst = std::max(worst, std::abs(phi - exact));
+          ++near;
+          inside += phi < 0;
+        }
+      }
+  std::printf("distance field: %zu samples within 2h (%zu inside), worst |phi - exact| %.3g dx\n",
+              near, inside, worst / dx);
+  EXPECT_GT(inside, 100u);
+  EXPECT_LT(worst, 0.1 * dx);
 }
 
 TEST(HullScene, WigleyLatticeVolume) {
@@ -409,6 +443,23 @@ TEST(KcsPrep, WritesParticlesReportAndHullPreview) {
       << text.str();
   EXPECT_TRUE(fs::exists(dir / "out" / "hull.vtk"));
   EXPECT_TRUE(fs::exists(dir / "out" / "particles.xdmf"));
+  const sph::SolidDistance f = sph::read_solid_distance(dir / "out" / "hull_distance.h5");
+  EXPECT_EQ(f.body, 2);
+  EXPECT_EQ(f.spacing, 0.04);
+  // sph-run refuses a hull case whose run folder lacks the field, naming the file.
+  fs::remove(dir / "out" / "hull_distance.h5");
+  const std::string log = (dir / "run_log.txt").string();
+  const int status =
+      std::system(("OMP_WAIT_POLICY=passive \"" + std::string(SPH_BINARY_DIR) +
+                   "/bin/sph-run\" \"" + (dir / "case.toml").string() + "\" --out \"" +
+                   (dir / "out").string() + "\" > \"" + log + "\" 2>&1")
+                      .c_str());
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) != 0);
+  std::stringstream msg;
+  msg << std::ifstream(log).rdbuf();
+  EXPECT_NE(msg.str().find("hull_distance.h5"), std::string::npos) << msg.str();
+  EXPECT_NE(msg.str().find("run kcs-prep again"), std::string::npos) << msg.str();
+  EXPECT_FALSE(fs::exists(dir / "out" / "snap_000000.h5"));
 }
 
 namespace {

@@ -35,6 +35,7 @@
 #include "helpers.hpp"
 #include "sph/case.hpp"
 #include "sph/snapshot.hpp"
+#include "sph/solid_distance.hpp"
 
 namespace {
 
@@ -599,6 +600,60 @@ TEST(Fuzz, SnapshotReader) {
   }
   std::printf("[          ] %llu mutated snapshots: %llu read (the damage hit data only), %llu "
               "rejected with SnapshotError\n",
+              static_cast<unsigned long long>(i), static_cast<unsigned long long>(accepted),
+              static_cast<unsigned long long>(rejected));
+  EXPECT_GT(rejected, 0u);
+}
+
+// The hull's signed distance field (sph/solid_distance.hpp), which sph-run reads from the run
+// folder: the same mutations as snapshots.
+TEST(Fuzz, SolidDistanceReader) {
+  rel::TempDir tmp("", rel::fast_temp_base());
+  const fs::path current = tmp / "hull_distance.h5";
+  sph::SolidDistance f;
+  f.origin = {1.78, 0.02, -0.54};
+  f.spacing = 0.04;
+  f.n = {17, 6, 9};
+  f.body = 2;
+  f.exact_within = 0.16;
+  for (std::int64_t k = 0; k < f.n[0] * f.n[1] * f.n[2]; ++k)
+    f.phi.push_back(float(k % 37) * 0.01f - 0.2f);
+  sph::write_solid_distance(current, f);
+  const std::string seed = rel::slurp(current);
+  ASSERT_EQ(sph::read_solid_distance(current).phi, f.phi);
+  const Budget budget(2000);
+  std::printf("[          ] seed %llu, current input in %s\n",
+              static_cast<unsigned long long>(budget.seed), current.c_str());
+  std::uint64_t i = 0, accepted = 0, rejected = 0, failures = 0;
+  for (; budget.more(i) && failures < 5; ++i) {
+    Rng r = budget.rng(i);
+    rel::spit(current, mutate_snapshot(seed, r));
+    try {
+      const sph::SolidDistance g = sph::read_solid_distance(current);
+      ++accepted;
+      bool ok = g.spacing > 0 && g.n[0] >= 2 && g.n[1] >= 2 && g.n[2] >= 2 &&
+                g.phi.size() == std::size_t(g.n[0] * g.n[1] * g.n[2]);
+      for (float v : g.phi)
+        ok = ok && std::isfinite(v);
+      if (!ok) {
+        ++failures;
+        ADD_FAILURE() << "iteration " << i << " (seed " << budget.seed
+                      << "): accepted a broken distance field";
+      }
+    } catch (const sph::SnapshotError &e) {
+      ++rejected;
+      if (e.file() != current) {
+        ++failures;
+        ADD_FAILURE() << "iteration " << i << ": the error names " << e.file();
+      }
+    } catch (const std::exception &e) {
+      ++failures;
+      ADD_FAILURE() << "iteration " << i << " (seed " << budget.seed
+                    << "): undocumented exception: " << e.what();
+    }
+  }
+  std::printf("[          ] %llu mutated distance fields: %llu read, %llu rejected with "
+              "SnapshotError\n",
               static_cast<unsigned long long>(i), static_cast<unsigned long long>(accepted),
               static_cast<unsigned long long>(rejected));
   EXPECT_GT(rejected, 0u);

@@ -1,5 +1,6 @@
 // Snapshots: HDF5 round trip, validation on read, crash-safe writing, XDMF index.
 #include "sph/snapshot.hpp"
+#include "sph/solid_distance.hpp"
 
 #include <gtest/gtest.h>
 #include <hdf5.h>
@@ -328,3 +329,45 @@ TEST_F(SnapshotTest, XdmfSeries) {
 }
 
 } // namespace
+
+// The solid distance field (sph/solid_distance.hpp): written and read back exactly; a damaged or
+// foreign file is an error naming the file.
+TEST(SolidDistanceFile, RoundTripAndErrors) {
+  const fs::path dir = fs::temp_directory_path() / "kcs_sph_solid_distance_test";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  sph::SolidDistance f;
+  f.origin = {0.5, -0.25, 0.125};
+  f.spacing = 0.04;
+  f.n = {3, 2, 4};
+  f.body = 3;
+  f.exact_within = 0.104;
+  for (int k = 0; k < 24; ++k)
+    f.phi.push_back(float(k) * 0.01f - 0.1f);
+  const fs::path file = dir / "hull_distance.h5";
+  sph::write_solid_distance(file, f);
+  EXPECT_FALSE(fs::exists(dir / "hull_distance.h5.tmp"));
+  const sph::SolidDistance g = sph::read_solid_distance(file);
+  EXPECT_EQ(g.origin, f.origin);
+  EXPECT_EQ(g.spacing, f.spacing);
+  EXPECT_EQ(g.n, f.n);
+  EXPECT_EQ(g.body, f.body);
+  EXPECT_EQ(g.exact_within, f.exact_within);
+  EXPECT_EQ(g.phi, f.phi);
+  // A snapshot is not a distance field; a truncated file is an error.
+  sph::ParticleStore<2> ps;
+  ps.add({0, 0}, sph::Kind::fluid, 1000, 0, 1);
+  sph::SnapshotMeta m;
+  sph::write_snapshot(dir / "snap.h5", ps, m);
+  for (const fs::path &bad : {dir / "snap.h5", dir / "missing.h5"})
+    try {
+      sph::read_solid_distance(bad);
+      ADD_FAILURE() << bad;
+    } catch (const sph::SnapshotError &e) {
+      EXPECT_NE(std::string(e.what()).find(bad.string()), std::string::npos) << e.what();
+    }
+  const auto size = fs::file_size(file);
+  fs::resize_file(file, size / 2);
+  EXPECT_THROW(sph::read_solid_distance(file), sph::SnapshotError);
+  fs::remove_all(dir);
+}

@@ -1228,6 +1228,133 @@ TEST(WallGuard, PutsBackAndCounts) {
   EXPECT_EQ(solver.counters().at("reflected"), double(solver.reflected()));
 }
 
+// A plate standing on the floor: a particle sliding along the floor into its foot is put back
+// across the face it crossed (the plate's upstream face), not across the nearest face (the
+// plate's bottom, which lies on the floor: the particle would stay between the plate's faces).
+TEST(WallGuard, PlateOnTheFloorPutsBackAcrossTheFaceCrossed) {
+  OneThread one;
+  Scene s;
+  s.obstacle_extra = "[[geometry.obstacle]]\nmin = [0.5, 0.0]\nmax = [0.52, 0.3]\n";
+  const sph::Case c = make_case(s);
+  ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+  const std::array<Real, 2> a{Real(0.4999), Real(0.0003)};
+  const std::size_t ia = ps.add(a, Kind::fluid, 1000, 0, Real(0.1));
+  ps.vel[0][ia] = Real(5);
+  const auto id = ps.id[ia];
+  Solver<2> solver(c, std::move(ps));
+  for (int k = 0; k < 20 && solver.reflected() < 1; ++k)
+    solver.advance(1e-3);
+  ASSERT_GE(solver.reflected(), 1u);
+  const auto &q = solver.particles();
+  for (std::size_t i = 0; i < q.size(); ++i)
+    if (q.id[i] == id) {
+      EXPECT_LE(q.pos[0][i], 0.5) << "z = " << q.pos[1][i];
+      EXPECT_GE(q.pos[1][i], 0.0);
+      EXPECT_LE(q.vel[0][i], 0.0f);
+    }
+}
+
+// Trilinear interpolation reproduces a linear field and its gradient exactly, and says "outside"
+// off the lattice.
+TEST(SolidDistance, TrilinearIsExactForALinearField) {
+  sph::SolidDistance f;
+  f.origin = {0.1, -0.2, 0.3};
+  f.spacing = 0.05;
+  f.n = {5, 4, 6};
+  f.phi.resize(5 * 4 * 6);
+  auto lin = [](double x, double y, double z) { return 0.3 * x - 0.5 * y + 0.8 * z - 0.2; };
+  for (int k = 0; k < 6; ++k)
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 5; ++i)
+        f.phi[(k * 4 + j) * 5 + i] = float(lin(0.1 + 0.05 * i, -0.2 + 0.05 * j, 0.3 + 0.05 * k));
+  double v;
+  for (const std::array<double, 3> x :
+       {std::array<double, 3>{0.13, -0.11, 0.42}, std::array<double, 3>{0.29, -0.06, 0.54},
+        std::array<double, 3>{0.1, -0.2, 0.3}, std::array<double, 3>{0.3, -0.05, 0.55}}) {
+    if (!f.value(x, v)) { // the last point lies on the lattice's far corner: rounding may say out
+      EXPECT_EQ(x[0], 0.3);
+      continue;
+    }
+    EXPECT_NEAR(v, lin(x[0], x[1], x[2]), 1e-6);
+    const auto g = f.gradient(x);
+    EXPECT_NEAR(g[0], 0.3, 1e-4);
+    EXPECT_NEAR(g[1], -0.5, 1e-4);
+    EXPECT_NEAR(g[2], 0.8, 1e-4);
+  }
+  // Within one spacing outside, the edge value (the even extension at a symmetry plane); beyond,
+  // outside.
+  ASSERT_TRUE(f.value({0.2, -0.22, 0.4}, v));
+  EXPECT_NEAR(v, lin(0.2, -0.2, 0.4), 1e-6);
+  EXPECT_FALSE(f.value({0.04, 0.0, 0.4}, v));
+  EXPECT_FALSE(f.value({0.2, 0.01, 0.4}, v)); // y beyond -0.2 + 4 * 0.05
+}
+
+// The hull's guard, on a sphere given by its distance field: a fluid particle that stepped into
+// it is mirrored back out along the normal, with its inward velocity removed, and counted.
+TEST(WallGuard, SolidDistanceFieldPutsBackOutOfASphere) {
+  OneThread one;
+  const std::string text = R"([scene]
+name = "sphere"
+dimension = 3
+[fluid]
+gravity = [0.0, 0.0, 0.0]
+expected_depth = 0.12
+expected_velocity = 1.0
+[geometry]
+dx = 0.02
+[geometry.tank]
+min = [0.0, 0.0, 0.0]
+max = [0.4, 0.4, 0.4]
+[[geometry.fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.1, 0.1, 0.1]
+[numerics]
+integrator = "symplectic"
+t_end = 1.0
+)";
+  const sph::Case c = sph::parse_case(text, "test.toml");
+  ParticleStore<3> ps = geom::fill_box_scene<3>(c, nullptr);
+  // A sphere of radius 0.05 about (0.25, 0.25, 0.25), sampled at 0.01 m.
+  const double R = 0.05, ctr = 0.25;
+  sph::SolidDistance f;
+  f.origin = {0.15, 0.15, 0.15};
+  f.spacing = 0.01;
+  f.n = {21, 21, 21};
+  f.body = 2;
+  f.exact_within = 1;
+  for (int k = 0; k < 21; ++k)
+    for (int j = 0; j < 21; ++j)
+      for (int i = 0; i < 21; ++i)
+        f.phi.push_back(float(
+            std::hypot(0.15 + 0.01 * i - ctr, 0.15 + 0.01 * j - ctr, 0.15 + 0.01 * k - ctr) - R));
+  // Just inside the surface, at 30 degrees from the x axis in the x-z plane, moving inwards.
+  const double th = M_PI / 6, r0 = R - 0.004;
+  const std::size_t ia =
+      ps.add({Real(ctr - r0 * std::cos(th)), Real(ctr), Real(ctr - r0 * std::sin(th))}, Kind::fluid,
+             1000, 0, Real(0.008));
+  ps.vel[0][ia] = Real(2 * std::cos(th));
+  ps.vel[2][ia] = Real(2 * std::sin(th));
+  ps.vel[1][ia] = Real(0.5);
+  const auto id = ps.id[ia];
+  Solver<3> solver(c, std::move(ps));
+  solver.guard_solid(f);
+  solver.advance(1e-4);
+  EXPECT_EQ(solver.reflected(), 1u);
+  const auto &q = solver.particles();
+  for (std::size_t i = 0; i < q.size(); ++i)
+    if (q.id[i] == id) {
+      const double dx = q.pos[0][i] - ctr, dy = q.pos[1][i] - ctr, dz = q.pos[2][i] - ctr;
+      const double r = std::sqrt(dx * dx + dy * dy + dz * dz);
+      EXPECT_GT(r, R);
+      EXPECT_NEAR(r, R + 0.004, 0.002); // mirrored: as far outside as it was inside (+ the step)
+      const double un = (q.vel[0][i] * dx + q.vel[1][i] * dy + q.vel[2][i] * dz) / r;
+      // No velocity into the sphere left, up to the sampled field's normal against the exact
+      // radial one (measured -8.4e-6 m/s of the 2 m/s that went in; bound 1e-3).
+      EXPECT_GE(un, -1e-3);
+      EXPECT_NEAR(q.vel[1][i], 0.5, 0.05); // the tangential part kept
+    }
+}
+
 // Blow-up detection after a step: a particle faster than blowup_speed c0 stops the run with a
 // message naming it, and the solver falls back to the state before the step.
 TEST(BlowUp, NamesTheParticleAndKeepsTheStateBeforeTheStep) {

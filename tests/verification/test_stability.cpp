@@ -57,6 +57,8 @@ template <int D> bool in_solid(const sph::Case &c, const sph::ParticleStore<D> &
     const double z = ps.pos[D - 1][i];
     const bool below_top = !c.tank->open_top || z <= c.tank->max[D - 1];
     for (int d = 0; d < D; ++d) {
+      if (d == 0 && c.open_boundary)
+        continue; // the x faces are open (inflow and outflow), not walls
       const double x = ps.pos[d][i];
       const bool vertical = d == D - 1;
       const bool low = x < c.tank->min[d] - m && x > c.tank->min[d] - wall;
@@ -80,7 +82,8 @@ template <int D> bool in_solid(const sph::Case &c, const sph::ParticleStore<D> &
 /// checks every snapshot.
 template <int D>
 Outcome run(sph::Case c, const std::string &tag, std::int64_t max_steps = -1,
-            const sph::ParticleStore<D> *initial = nullptr) {
+            const sph::ParticleStore<D> *initial = nullptr,
+            const sph::SolidDistance *hull_distance = nullptr) {
   Outcome o;
   o.dir = fs::temp_directory_path() / "kcs_sph_stability" / tag;
   fs::remove_all(o.dir);
@@ -96,6 +99,8 @@ Outcome run(sph::Case c, const std::string &tag, std::int64_t max_steps = -1,
   meta.rho0 = c.density;
   meta.case_text = c.source_text;
   sph::write_snapshot(o.dir / "particles.h5", init, meta);
+  if (hull_distance) // as kcs-prep writes it
+    sph::write_solid_distance(o.dir / "hull_distance.h5", *hull_distance);
   sph::RunOptions opt;
   opt.out_dir = o.dir;
   opt.input = o.dir / "particles.h5";
@@ -507,17 +512,16 @@ TEST(Stability, ThinPlateInAStream) {
 }
 
 // 4b. The same plate standing on the floor (a sharp-crested weir): the stream goes over it.
-// Disabled: it fails. Measured (d/dx = 25, to t = 11 s, SPH_STABILITY_FULL=1): no non-finite
-// value, the density within its bound (0.012; 1 dx: 0.014), the balance kept, but fluid slides
-// along the floor under the plate: 86 particles through the plate 2 dx thick, 231 through the
-// plate 1 dx thick, seen between the plate's faces below the floor's face 196 and 283 times. The
-// wall guard (libsph/src/solver.cpp, guard_walls) puts a particle that stepped into an obstacle
-// back across the box face nearest to it; at the foot of the plate that is the bottom face, which
-// lies on the tank floor, so the particle is put below the floor (then back above it by the floor's
-// guard) still between the plate's faces, and the pressure difference across the plate moves it
-// along. Run it with --gtest_also_run_disabled_tests (SPH_STABILITY_FULL=1: to t = 11 s, 1 dx
-// as well).
-TEST(Stability, DISABLED_ThinPlateOnTheFloor) {
+// Before the wall guard chose the face a particle crossed (from its position at the step start),
+// this failed (d/dx = 25, to t = 11 s): fluid slid along the floor under the plate, 86 particles
+// through the plate 2 dx thick and 231 through the plate 1 dx thick, because the guard put a
+// particle found in the plate's foot back across the nearest face, the plate's bottom, which lies
+// on the floor. Measured since (Release, one thread, loaded machine): CI form (2 dx, to t = 6 s)
+// see the README; full form (SPH_STABILITY_FULL=1: to t = 11 s, 1 dx as well): 0 leaks and 0
+// inside at both thicknesses (12 564 / 12 579 crossings of the plate's plane), but at 1 dx the
+// density bound fails, 0.0271 against 0.0212 at t = 9.82 s on the floor just behind the plate,
+// where the nappe falling over the crest lands (2 dx: 0.0105, passes).
+TEST(Stability, ThinPlateOnTheFloor) {
   const bool full = full_form();
   const PlateRun r2 = thin_plate(2, true, full ? 11.0 : 6.0, "thin_weir_2dx");
   expect_no_leak(r2);
@@ -627,7 +631,8 @@ TEST(Stability, KcsFr060ImpulsiveStart) {
   const sph::ParticleStore<3> init = geom::fill_hull_scene(c, hull, &rep);
   const double fill_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const Outcome o = run<3>(c, full ? "kcs_fr060_impulsive_full" : "kcs_fr060_impulsive", -1, &init);
+  const Outcome o = run<3>(c, full ? "kcs_fr060_impulsive_full" : "kcs_fr060_impulsive", -1, &init,
+                           &rep.distance);
   EXPECT_GE(o.run.t, c.t_end - 1e-9);
   EXPECT_EQ(o.non_finite, 0u);
 

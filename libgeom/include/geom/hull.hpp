@@ -18,6 +18,7 @@
 #include "geom/box_scene.hpp"
 #include "sph/case.hpp"
 #include "sph/particles.hpp"
+#include "sph/solid_distance.hpp"
 
 namespace geom {
 
@@ -145,6 +146,9 @@ struct HullSceneReport {
   std::size_t kernel_checked = 0, kernel_below = 0; // below kernel_threshold
   double kernel_threshold = 0.98, kernel_min = 0, kernel_mean = 0;
   Point3 kernel_min_at{};
+  // The signed distance of the block's lattice sites (exact within 2h of the surface): the hull's
+  // wall guard in the solver (kcs-prep writes it as DIR/hull_distance.h5).
+  sph::SolidDistance distance;
 };
 
 /// (stage, fraction done in [0, 1])

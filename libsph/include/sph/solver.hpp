@@ -16,6 +16,7 @@
 #include "sph/kernel.hpp"
 #include "sph/open_boundary.hpp"
 #include "sph/particles.hpp"
+#include "sph/solid_distance.hpp"
 
 namespace sph {
 
@@ -42,7 +43,8 @@ struct SceneFeatures {
 /// A scene with tank walls or box/cylinder obstacles runs the wall guard: after each step, a
 /// fluid particle found beyond a tank wall's face or inside an obstacle (the ghost pressure did
 /// not stop it: a thin, fast jet) is put back at its mirror image across the face it crossed,
-/// with its velocity into the solid removed, and counted. The hull (a mesh) is not guarded.
+/// with its velocity into the solid removed, and counted. A hull (a mesh) is guarded when its
+/// distance field is given (Solver::guard_solid; sph-run reads DIR/hull_distance.h5).
 inline bool wall_guard_needed(const Case &c) {
   return c.tank || !c.obstacles.empty();
 }
@@ -61,6 +63,10 @@ public:
   double mass_lost() const { return ob_ ? ob_->totals().mass_lost : mass_lost_; }
   /// Fluid particles put back out of a wall or an obstacle by the wall guard (running total).
   std::uint64_t reflected() const { return reflected_; }
+  /// Guards a solid given by its signed distance field (the hull; 3D): after each step a fluid
+  /// particle found inside it (distance < 0) is mirrored back across the surface along the
+  /// field's gradient, with its velocity into the solid removed, and counted in reflected().
+  void guard_solid(SolidDistance field);
   /// The open boundaries, or nullptr in a scene without them.
   const OpenBoundary<D> *open_boundary() const { return ob_ ? &*ob_ : nullptr; }
 
@@ -121,6 +127,7 @@ private:
   std::uint64_t lost_ = 0;
   double mass_lost_ = 0;
   std::uint64_t reflected_ = 0;
+  std::optional<SolidDistance> solid_; // guard_solid
   std::vector<std::uint8_t> keep_;
   double t_ = 0, dt_ = 0;
   std::int64_t step_ = 0;
