@@ -59,23 +59,20 @@ struct SolidDistance {
     return true;
   }
 
-  /// Gradient of the distance at x (where value() answers): central differences of value()
-  /// over half a spacing, one-sided where one side is out of its reach. (The trilinear
-  /// interpolant's own derivative is one-sided at the samples: on a sphere of radius 5 spacings it
-  /// tilts the normal by 6 degrees.)
+  /// Gradient of the distance at x (where value() answers): differences of value() between
+  /// x -+ half a spacing along each axis, both points kept on the lattice (so one-sided at its
+  /// edge, and 0 along an axis where x lies beyond the edge: the even extension).
   std::array<double, 3> gradient(const std::array<double, 3> &x) const {
     std::array<double, 3> g{};
     const double e = 0.5 * spacing;
     for (int d = 0; d < 3; ++d) {
+      const double lo = origin[d], hi = origin[d] + double(n[d] - 1) * spacing;
       std::array<double, 3> a = x, b = x;
-      a[d] -= e;
-      b[d] += e;
-      double va, vb, v0;
-      const bool ha = value(a, va), hb = value(b, vb);
-      if (ha && hb)
-        g[d] = (vb - va) / (2 * e);
-      else if (value(x, v0))
-        g[d] = ha ? (v0 - va) / e : hb ? (vb - v0) / e : 0.0;
+      a[d] = std::clamp(x[d] - e, lo, hi);
+      b[d] = std::clamp(x[d] + e, lo, hi);
+      double va, vb;
+      if (b[d] - a[d] > 1e-9 * spacing && value(a, va) && value(b, vb))
+        g[d] = (vb - va) / (b[d] - a[d]);
     }
     return g;
   }
