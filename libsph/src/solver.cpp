@@ -148,7 +148,7 @@ template <int D> void Solver<D>::guard_solid(SolidDistance field) {
   if (field.empty())
     throw CaseError(case_.file.string() + ": the solid distance field is empty");
   solid_ = std::move(field);
-  feat_.wall_guard = true;
+  feat_.hull_guard = true;
 }
 
 template <int D> void Solver<D>::guard_walls() {
@@ -248,37 +248,50 @@ template <int D> void Solver<D>::guard_walls() {
       }
       moved = true;
     }
-    if constexpr (D == 3) {
-      // The hull: inside where its signed distance is negative; mirrored back along the
-      // distance gradient (the outward normal of the nearest surface).
-      if (solid_) {
-        const std::array<double, 3> x{ps_.pos[0][i], ps_.pos[1][i], ps_.pos[2][i]};
-        double phi;
-        if (solid_->value(x, phi) && phi < 0) {
-          std::array<double, 3> g = solid_->gradient(x);
-          const double gn = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
-          if (gn > 1e-6) {
-            double un = 0;
-            for (int d = 0; d < 3; ++d) {
-              g[d] /= gn;
-              ps_.pos[d][i] = Real(x[d] - 2 * phi * g[d]);
-              un += ps_.vel[d][i] * g[d];
-            }
-            if (un < 0)
-              for (int d = 0; d < 3; ++d)
-                ps_.vel[d][i] -= Real(un * g[d]);
-            if (feat_.symmetry_plane && ps_.pos[1][i] < grid_.symmetry_plane()) {
-              ps_.pos[1][i] = Real(2) * grid_.symmetry_plane() - ps_.pos[1][i];
-              ps_.vel[1][i] = -ps_.vel[1][i];
-            }
-            moved = true;
-          }
-        }
-      }
-    }
     count += moved;
   }
   reflected_ += count;
+}
+
+// The hull's guard (guard_solid): inside where its signed distance is negative; mirrored back
+// along the distance gradient (the outward normal of the nearest surface), the velocity into the
+// hull removed. A particle that the mirror put across the symmetry plane is reflected back.
+template <int D> void Solver<D>::guard_hull() {
+  if constexpr (D == 3) {
+    const SolidDistance &f = *solid_;
+    const bool mirror = feat_.symmetry_plane;
+    const Real y0 = grid_.symmetry_plane();
+    const std::size_t n = ps_.size();
+    std::uint64_t count = 0;
+#pragma omp parallel for schedule(static) reduction(+ : count)
+    for (std::size_t i = 0; i < n; ++i) {
+      if (ps_.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+        continue;
+      const std::array<double, 3> x{ps_.pos[0][i], ps_.pos[1][i], ps_.pos[2][i]};
+      double phi;
+      if (!f.value(x, phi) || !(phi < 0))
+        continue;
+      std::array<double, 3> g = f.gradient(x);
+      const double gn = std::sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2]);
+      if (!(gn > 1e-6))
+        continue;
+      double un = 0;
+      for (int d = 0; d < 3; ++d) {
+        g[d] /= gn;
+        ps_.pos[d][i] = Real(x[d] - 2 * phi * g[d]);
+        un += ps_.vel[d][i] * g[d];
+      }
+      if (un < 0)
+        for (int d = 0; d < 3; ++d)
+          ps_.vel[d][i] -= Real(un * g[d]);
+      if (mirror && ps_.pos[1][i] < y0) {
+        ps_.pos[1][i] = Real(2) * y0 - ps_.pos[1][i];
+        ps_.vel[1][i] = -ps_.vel[1][i];
+      }
+      ++count;
+    }
+    reflected_ += count;
+  }
 }
 
 // A closed tank with an open top: fluid thrown over a wall, outside the tank and its walls, is
@@ -468,6 +481,8 @@ template <int D> double Solver<D>::advance(double dt_max) {
   }
   if (feat_.wall_guard)
     guard_walls();
+  if (feat_.hull_guard)
+    guard_hull();
   check_step(dt);
   if (ob_ && ob_->apply(ps_, t_))
     ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields

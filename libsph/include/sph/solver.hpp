@@ -38,6 +38,7 @@ struct SceneFeatures {
   bool splash_removal = false; // closed, open-topped tank: fluid thrown out of it is removed
   bool wall_guard = false;     // tank walls or obstacles: a fluid particle that stepped into one
                                // is put back (see wall_guard_needed)
+  bool hull_guard = false;     // the hull's distance field was given (Solver::guard_solid)
 };
 
 /// A scene with tank walls or box/cylinder obstacles runs the wall guard: after each step, a
@@ -109,6 +110,7 @@ private:
   void step_symplectic(double dt);
   void remove_splashes();
   void guard_walls();
+  void guard_hull();
   void check_step(double dt);
   std::string blowup_at(std::size_t i) const;
 
