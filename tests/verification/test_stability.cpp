@@ -611,10 +611,12 @@ private:
 //    impulsively (cases/kcs/fr060_impulsive_coarse.toml: no ramp; the inflow buffer starts at U
 //    against water at rest). kcs-prep's fill (libgeom) and the solver run in-process. CI: to
 //    t = 0.2 s (the start's pressure front runs the tank's length; 144 steps); full form
-//    (SPH_STABILITY_FULL=1): to t = 2 s, the case's t_end. Measured, full form: it fails. From
-//    t = 0.4 s fluid gets into the hull through its flat bottom (22 to 35 particles deeper than
-//    dx/2 in the snapshots to 0.69 s; the hull has no wall guard), and at t = 0.688 s one of them,
-//    inside the hollow hull near midship, reaches c0 and stops the run (blow-up).
+//    (SPH_STABILITY_FULL=1): to t = 2 s, the case's t_end. Measured, full form (one thread, shared
+//    machine, 52 min): it runs to the end, no non-finite value, 0 particles inside the hull by more
+//    than dx/2 in 21 snapshots, balance kept; but one spray particle thrown 1.5 m above the still
+//    water reaches |rho/rho0 - 1| = 0.299 at t = 1.8 s against the bound 0.2055 (the 99.9th
+//    percentile is 0.012), so it fails. Before the hull's guard, fluid got into the hull through
+//    its flat bottom and the run blew up at t = 0.688 s.
 TEST(Stability, KcsFr060ImpulsiveStart) {
   const bool full = full_form();
   sph::Case c =
@@ -637,7 +639,7 @@ TEST(Stability, KcsFr060ImpulsiveStart) {
   EXPECT_EQ(o.non_finite, 0u);
 
   // Fluid inside the hull by more than dx/2 (kcs-prep leaves every fluid particle at least dx/2
-  // from it), at every snapshot; the hull (a mesh) has no wall guard.
+  // from it), at every snapshot (the hull's guard puts back every particle it finds inside).
   const MeshInside mesh(hull.mesh, 2 * c.dx);
   std::size_t inside = 0, inside_any = 0, snaps = 0;
   for (const auto &f : post::list_snapshots(o.dir)) {
