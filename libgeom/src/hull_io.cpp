@@ -44,6 +44,13 @@ namespace {
 
 enum class PlyType { i8, u8, i16, u16, i32, u32, f32, f64 };
 
+/// The value of type T whose bytes (in native order) start at b.
+template <class T> double load(const unsigned char *b) {
+  T v;
+  std::memcpy(&v, b, sizeof v);
+  return static_cast<double>(v);
+}
+
 std::optional<PlyType> ply_type(std::string_view s) {
   if (s == "char" || s == "int8")
     return PlyType::i8;
@@ -203,36 +210,12 @@ private:
     switch (t) {
     case PlyType::i8: return static_cast<std::int8_t>(b[0]);
     case PlyType::u8: return b[0];
-    case PlyType::i16: {
-      std::int16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case PlyType::u16: {
-      std::uint16_t v;
-      std::memcpy(&v, b, 2);
-      return v;
-    }
-    case PlyType::i32: {
-      std::int32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case PlyType::u32: {
-      std::uint32_t v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case PlyType::f32: {
-      float v;
-      std::memcpy(&v, b, 4);
-      return v;
-    }
-    case PlyType::f64: {
-      double v;
-      std::memcpy(&v, b, 8);
-      return v;
-    }
+    case PlyType::i16: return load<std::int16_t>(b);
+    case PlyType::u16: return load<std::uint16_t>(b);
+    case PlyType::i32: return load<std::int32_t>(b);
+    case PlyType::u32: return load<std::uint32_t>(b);
+    case PlyType::f32: return load<float>(b);
+    case PlyType::f64: return load<double>(b);
     }
     return 0;
   }

@@ -290,6 +290,19 @@ template <class F> void write_atomically(const fs::path &file, F &&write) {
   sync_path(c, dir.empty() ? fs::path(".") : dir, true);
 }
 
+/// Creates `tmp` for writing in the HDF5 1.8 file format or later.
+Hid create_file(const Ctx &c, const fs::path &tmp) {
+  // The HDF5 1.8 file format or later: its superblock, object headers and link storage carry
+  // checksums, which HDF5 verifies before parsing them. The earliest format has none, and the
+  // fuzz test (tests/reliability) found damaged files of that format that crash HDF5 1.10 while it
+  // parses a local heap; with checksums a damaged file is an error.
+  Hid fapl = c.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create property list");
+  c.check(H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST),
+          "cannot set the file format version");
+  return c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose,
+                 "cannot create temporary file '" + tmp.string() + "'");
+}
+
 template <int D>
 void write_snapshot_file(const Ctx &c, const fs::path &tmp, const ParticleStore<D> &ps,
                          const SnapshotMeta &meta) {
@@ -306,15 +319,7 @@ void write_snapshot_file(const Ctx &c, const fs::path &tmp, const ParticleStore<
            std::to_string(D) + "-D");
 
   const bool compress = deflate_available();
-  // The HDF5 1.8 file format or later: its superblock, object headers and link storage carry
-  // checksums, which HDF5 verifies before parsing them. The earliest format has none, and the
-  // fuzz test (tests/reliability) found damaged files of that format that crash HDF5 1.10 while it
-  // parses a local heap; with checksums a damaged file is an error.
-  Hid fapl = c.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create property list");
-  c.check(H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST),
-          "cannot set the file format version");
-  Hid f = c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose,
-                  "cannot create temporary file '" + tmp.string() + "'");
+  Hid f = create_file(c, tmp);
   {
     write_attr(c, f, "time", meta.time);
     write_attr(c, f, "step", meta.step);
@@ -758,11 +763,7 @@ void write_solid_distance(const std::filesystem::path &file, const SolidDistance
       !(field.spacing > 0))
     c.fail("solid distance field is not a lattice of at least 2 x 2 x 2 samples");
   write_atomically(file, [&](const fs::path &tmp) {
-    Hid fapl = c.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create property list");
-    c.check(H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST),
-            "cannot set the file format version");
-    Hid f = c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose,
-                    "cannot create temporary file '" + tmp.string() + "'");
+    Hid f = create_file(c, tmp);
     write_string_attr(c, f, "format", solid_distance_format);
     write_attr(c, f, "origin_x", field.origin[0]);
     write_attr(c, f, "origin_y", field.origin[1]);

@@ -135,13 +135,6 @@ template <int D> std::map<std::string, double> Solver<D>::counters() const {
   return m;
 }
 
-// The wall guard (see wall_guard_needed): fluid particles beyond a wall face of the tank or inside
-// an obstacle are mirrored back across the face they crossed, and their velocity into the solid
-// is removed. The face crossed is found from the particle's position at the step start (pos0):
-// among the faces it was outside of then, the one it is least deep behind now. A particle that
-// was already inside at the step start (put there by another solid's guard) leaves by the nearest
-// face that does not lie on a tank wall, so that the foot of a plate standing on the floor is
-// never chosen (the particle would land under the floor, still inside the plate).
 template <int D> void Solver<D>::guard_solid(SolidDistance field) {
   if (D != 3)
     throw CaseError(case_.file.string() + ": a solid distance field is for 3D scenes");
@@ -151,6 +144,13 @@ template <int D> void Solver<D>::guard_solid(SolidDistance field) {
   feat_.hull_guard = true;
 }
 
+// The wall guard (see wall_guard_needed): fluid particles beyond a wall face of the tank or inside
+// an obstacle are mirrored back across the face they crossed, and their velocity into the solid
+// is removed. The face crossed is found from the particle's position at the step start (pos0):
+// among the faces it was outside of then, the one it is least deep behind now. A particle that
+// was already inside at the step start (put there by another solid's guard) leaves by the nearest
+// face that does not lie on a tank wall, so that the foot of a plate standing on the floor is
+// never chosen (the particle would land under the floor, still inside the plate).
 template <int D> void Solver<D>::guard_walls() {
   const Case &c = case_;
   bool wall_lo[D] = {}, wall_hi[D] = {};
@@ -255,12 +255,11 @@ template <int D> void Solver<D>::guard_walls() {
 
 // The hull's guard (guard_solid): inside where its signed distance is negative; mirrored back
 // along the distance gradient (the outward normal of the nearest surface), the velocity into the
-// hull removed. A particle that the mirror put across the symmetry plane is reflected back.
+// hull removed. It runs before the symmetry plane's reflection, which also takes back a particle
+// that the mirror put across the plane.
 template <int D> void Solver<D>::guard_hull() {
   if constexpr (D == 3) {
     const SolidDistance &f = *solid_;
-    const bool mirror = feat_.symmetry_plane;
-    const Real y0 = grid_.symmetry_plane();
     const std::size_t n = ps_.size();
     std::uint64_t count = 0;
 #pragma omp parallel for schedule(static) reduction(+ : count)
@@ -284,10 +283,6 @@ template <int D> void Solver<D>::guard_hull() {
       if (un < 0)
         for (int d = 0; d < 3; ++d)
           ps_.vel[d][i] -= Real(un * g[d]);
-      if (mirror && ps_.pos[1][i] < y0) {
-        ps_.pos[1][i] = Real(2) * y0 - ps_.pos[1][i];
-        ps_.vel[1][i] = -ps_.vel[1][i];
-      }
       ++count;
     }
     reflected_ += count;
@@ -467,6 +462,8 @@ template <int D> double Solver<D>::advance(double dt_max) {
   dt_ = dt;
   t_ += dt;
   ++step_;
+  if (feat_.hull_guard)
+    guard_hull();
   if (feat_.symmetry_plane) {
     // A particle that stepped across the symmetry plane is reflected back (its image would
     // have taken its place).
@@ -481,8 +478,6 @@ template <int D> double Solver<D>::advance(double dt_max) {
   }
   if (feat_.wall_guard)
     guard_walls();
-  if (feat_.hull_guard)
-    guard_hull();
   check_step(dt);
   if (ob_ && ob_->apply(ps_, t_))
     ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields
