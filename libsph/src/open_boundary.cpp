@@ -93,6 +93,18 @@ template <int D> TankExit<D>::TankExit(const Case &c) {
   }
   if (D == 3 && tank.symmetry_min_y)
     lo[1] = tank.min[1] - 0.5 * c.dx; // the mirror keeps particles on their side
+  over_lo = lo;
+  over_hi = hi;
+  if (tank.open_top) {
+    top = tank.max[D - 1];
+    for (int d = 0; d < D - 1; ++d) {
+      const bool open_x = d == 0 && c.open_boundary.has_value(); // the buffers' ends stay
+      if (!open_x && !(D == 3 && d == 1 && tank.symmetry_min_y))
+        over_lo[d] = tank.min[d];
+      if (!open_x)
+        over_hi[d] = tank.max[d];
+    }
+  }
 }
 
 template <int D> double OpenBoundary<D>::stream_velocity(double t) const {

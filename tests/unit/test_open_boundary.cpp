@@ -163,6 +163,37 @@ TEST(OpenBoundary, ParticleOverTheWallIsRemovedAndCounted) {
     EXPECT_NE(s.particles().id[k], 999999u);
 }
 
+// Above an open top the side walls end: a particle beyond a side wall's inner face there has
+// gone over the wall (onto its top or out of the tank) and has left; in the wall layers below the
+// top it is the wall guard's (Solver::guard_walls); beyond the open x faces the buffers' ends and
+// beyond the symmetry plane half a spacing hold above the top as below it.
+TEST(TankExit, OverTheTopOfASideWallIsOutside) {
+  std::ostringstream os;
+  os << "[scene]\nname = \"exit3d\"\ndimension = 3\n"
+     << "[fluid]\ngravity = [0.0, 0.0, -9.81]\nexpected_velocity = 1.0\nexpected_depth = 0.3\n"
+     << "[geometry]\ndx = 0.025\n"
+     << "[geometry.tank]\nmin = [0.0, 0.0, -0.3]\nmax = [1.0, 0.5, 0.2]\nopen_top = true\n"
+     << "symmetry_min_y = true\nslip = \"free-slip\"\n"
+     << "[[geometry.fluid]]\nmin = [0.0, 0.0, -0.3]\nmax = [1.0, 0.5, 0.0]\n"
+     << "[open_boundary]\nvelocity = 1.0\nramp_time = 0.2\ninflow_length = 0.1\n"
+     << "outflow_length = 0.1\nwater_level = 0.0\n"
+     << "[numerics]\nt_end = 0.1\n";
+  const sph::Case c = sph::parse_case(os.str(), "exit3d.toml");
+  const sph::TankExit<3> exit(c);
+  ParticleStore<3> ps;
+  auto out = [&](float x, float y, float z) {
+    const std::size_t i = ps.add({x, y, z}, Kind::fluid, 1000.0f, 0.0f, 1.0f);
+    return exit.outside(ps, i);
+  };
+  EXPECT_FALSE(out(0.5f, 0.48f, 0.25f));   // above the top, inside the walls
+  EXPECT_TRUE(out(0.5f, 0.52f, 0.25f));    // above the top, over the side wall
+  EXPECT_FALSE(out(0.5f, 0.52f, 0.1f));    // in the side wall's layers below the top
+  EXPECT_TRUE(out(0.5f, 0.62f, 0.1f));     // beyond the side wall's layers (0.1 m)
+  EXPECT_FALSE(out(-0.05f, 0.2f, 0.25f));  // above the top, upstream of the open x face
+  EXPECT_FALSE(out(0.5f, -0.005f, 0.25f)); // above the top, within dx/2 of the symmetry plane
+  EXPECT_TRUE(out(0.5f, -0.02f, 0.25f));   // beyond it
+}
+
 void expect_same_snapshot(const fs::path &a, const fs::path &b) {
   ParticleStore<2> pa, pb;
   sph::SnapshotMeta ma, mb;

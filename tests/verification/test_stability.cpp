@@ -473,11 +473,16 @@ PlateRun thin_plate(double thickness_dx, bool on_floor, double t_end, const std:
   r.balance = open_balance<2>(r.run, c);
   // Bound: twice the largest static plus dynamic compression the flow can produce,
   // (g H + U^2 / 2) / c0^2 with the case's expected depth (the backed-up level) and speed (the
-  // jet past the plate's end); twice, for the acoustic waves of the weakly compressible model (a
-  // wave reflected at a wall doubles).
+  // jet past the plate's end), twice for an acoustic wave reflected at a wall; plus the
+  // water-hammer compression U / c0 of an impact at that speed (p = rho0 c0 U): the jet from
+  // under the hanging plate and the nappe over the weir land on the floor, and the backed-up
+  // water breaks upstream. Until stop 12 the bound had no impact term (0.0212 here) and the full
+  // forms failed it on those impacts alone (0.071 at most, the bulk below 0.008); the KCS scene
+  // (below) and the violent impact already allowed for them.
   const double c0 = sph::sound_speed(c);
   r.density_bound =
-      2 * (9.81 * c.expected_depth + 0.5 * c.expected_velocity * c.expected_velocity) / (c0 * c0);
+      2 * (9.81 * c.expected_depth + 0.5 * c.expected_velocity * c.expected_velocity) / (c0 * c0) +
+      c.expected_velocity / c0;
   std::printf("[ stability ] %s: plate %.3g dx thick, %s; wall %.1f s; max |rho/rho0 - 1| %.4f "
               "(bound %.4f)\n",
               tag.c_str(), thickness_dx, on_floor ? "on the floor" : "hanging", r.run.run.wall_s,

@@ -23,6 +23,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <map>
 #include <string>
 #include <vector>
@@ -34,16 +35,23 @@ namespace sph {
 
 /// The box outside which a fluid-like particle has left the tank: the tank with its wall layers
 /// (2h thick), no limit upwards (gravity brings a splash back), half a spacing beyond a
-/// symmetry plane. Shared by the open boundaries and the splash removal of closed tanks.
+/// symmetry plane. Above an open top the side walls end, so there the box of a walled side is
+/// the wall's inner face: a particle above the top and beyond it has gone over the wall (a
+/// splash onto the wall's top or out of the tank). Shared by the open boundaries and the splash
+/// removal of closed tanks.
 template <int D> struct TankExit {
   std::array<double, D> lo{}, hi{};
+  double top = std::numeric_limits<double>::infinity(); // an open top's height, else infinity
+  std::array<double, D> over_lo{}, over_hi{};           // the lateral box above it
   explicit TankExit(const Case &c);
   /// True for a finite particle outside the box (a non-finite one is left for the blow-up check).
   bool outside(const ParticleStore<D> &ps, std::size_t i) const {
+    const bool above = double(ps.pos[D - 1][i]) > top;
     bool out = false, finite = true;
     for (int d = 0; d < D; ++d) {
-      finite = finite && std::isfinite(ps.pos[d][i]);
-      out = out || ps.pos[d][i] < lo[d] || ps.pos[d][i] > hi[d];
+      const double x = ps.pos[d][i];
+      finite = finite && std::isfinite(x);
+      out = out || x < (above ? over_lo[d] : lo[d]) || x > (above ? over_hi[d] : hi[d]);
     }
     return out && finite;
   }
