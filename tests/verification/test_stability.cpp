@@ -502,10 +502,14 @@ void expect_no_leak(const PlateRun &r) {
 // 4. A plate thinner than the kernel support (2 dx; the support 2h is 4 dx) hanging into a
 //    stream, from above the surface down to half the depth: the stream goes under it. CI: to
 //    t = 4 s (the ramp, 1 s, and 3 s of flow); full form (SPH_STABILITY_FULL=1): to t = 11 s, and
-//    the plate 1 dx thick as well. Measured, full form: no leak and nothing inside at either
-//    thickness, but the density bound fails late in the run (0.061 at 2 dx, 0.148 at 1 dx, from
-//    t = 8.6 and 5.7 s), at the floor by the outflow, where the jet from under the plate arrives
-//    at 4 m/s, and at the top of the inflow buffer, over which the backed-up water spills out.
+//    the plate 1 dx thick as well. Measured, full form (stop 12, one thread): no leak and nothing
+//    inside at either thickness, but at 2 dx the density bound fails, 0.181 against 0.121 at
+//    t = 9.02 s at the top of the inflow buffer (x = 0.09 m, z = 0.41 m), 0.020 up to t = 8 s
+//    (1 dx: 0.048, passes). This scene has no steady state: against the outflow's still-water
+//    tailwater (0.5 m) the submerged sluice needs about 1.05 m upstream to pass the inflow's
+//    0.5 m^2/s, so the backed-up water rises, stands over the inflow buffer's top (0.5 m) and
+//    spills out upstream through it (190 to 260 kg by t = 11 s), ever more violently. The figures
+//    of that phase depend on the thread count (stop 11, another count: 0.031 / 0.071).
 TEST(Stability, ThinPlateInAStream) {
   const bool full = full_form();
   const PlateRun r2 = thin_plate(2, false, full ? 11.0 : 4.0, "thin_plate_2dx");
@@ -522,10 +526,11 @@ TEST(Stability, ThinPlateInAStream) {
 // through the plate 2 dx thick and 231 through the plate 1 dx thick, because the guard put a
 // particle found in the plate's foot back across the nearest face, the plate's bottom, which lies
 // on the floor. Measured since (Release, one thread, loaded machine): CI form (2 dx, to t = 6 s)
-// see the README; full form (SPH_STABILITY_FULL=1: to t = 11 s, 1 dx as well): 0 leaks and 0
-// inside at both thicknesses (12 564 / 12 579 crossings of the plate's plane), but at 1 dx the
-// density bound fails, 0.0271 against 0.0212 at t = 9.82 s on the floor just behind the plate,
-// where the nappe falling over the crest lands (2 dx: 0.0105, passes).
+// see the README; full form (SPH_STABILITY_FULL=1: to t = 11 s, 1 dx as well), stop 12: 0 leaks
+// and 0 inside at both thicknesses (12 574 / 12 557 crossings of the plate's plane),
+// |rho/rho0 - 1| 0.0145 / 0.0098, pass. At stop 11 (another thread count) the 1 dx run reached
+// 0.0271 where the nappe lands behind the plate, over the bound of that time (0.0212, without
+// the impact term).
 TEST(Stability, ThinPlateOnTheFloor) {
   const bool full = full_form();
   const PlateRun r2 = thin_plate(2, true, full ? 11.0 : 6.0, "thin_weir_2dx");
