@@ -629,7 +629,6 @@ const Schema<Case> &case_schema() {
       {"blowup_density", R::optional, number(&Case::blowup_density, Range{0.0, 1.0, true, false})},
       {"negative_pressure_treatment", R::optional, boolean(&Case::negative_pressure_treatment)},
       {"wall_tension", R::optional, boolean(&Case::wall_tension)},
-      {"wall_stretch", R::optional, boolean(&Case::wall_stretch)},
       {"t_end", R::required, number(&Case::t_end, positive)},
       {"threads", R::optional, integer(&Case::threads, 0, INT_MAX)},
   }};

@@ -516,7 +516,6 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
   const bool no_tension = !phy.wall_tension;
-  const bool stretch = phy.wall_stretch;
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
@@ -557,11 +556,10 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
       const Real ri = rho[i], pi_ = p[i];
       // Eq. 6 acts between a free-surface fluid particle and a ghost particle (every fluid
       // particle when walls carry no tension).
-      const bool at_surface = treat && ps.surface[i];
-      const Real surf = no_tension || at_surface ? Real(1) : Real(0);
-      Real cont = 0, cont_ghost = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
+      const Real surf = no_tension || (treat && ps.surface[i]) ? Real(1) : Real(0);
+      Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
       Real lx = 0, ly = 0, lz = 0; // Morris viscous sums
-#pragma omp simd reduction(+ : cont, cont_ghost, diff, px, py, pz, vx, vy, vz, lx, ly, lz)
+#pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz, lx, ly, lz)
       for (std::ptrdiff_t j = 0; j < np; ++j) {
         const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji
         Real r2 = rx * rx + ry * ry, rz = 0;
@@ -583,7 +581,6 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
           gr += (gzi + g2[j]) * rz;
         }
         cont += du * fv;
-        cont_ghost += du * fv * (Real(1) - wfj);
         diff += (Real(2) * (rhoj[j] - ri) - gr) * fv * wfj;
         // Pressure, Eq. 3 with the negative-pressure treatment of Eq. 6.
         Real psum = pi_ + pj[j];
@@ -607,11 +604,6 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
             lz += kl * (u2[j] - uzi);
         }
       }
-      // The walls may compress a free-surface particle but not stretch it: where the ghosts' net
-      // share of the velocity divergence is an expansion, the surface is separating from the
-      // wall (Eq. 6's situation) and that share is dropped (Case::wall_stretch).
-      if (at_surface && !stretch && cont_ghost < Real(0))
-        cont -= cont_ghost;
       const Real inv_rho = Real(1) / ri;
       ps.drho[i] = ri * cont - diff_coef * diff;
       ps.acc[0][i] = (px - visc_coef * vx - nu * lx) * inv_rho + gx;

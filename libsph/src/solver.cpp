@@ -58,7 +58,6 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   feat_.laminar_viscosity = c.kinematic_viscosity > 0;
   phy_.negative_pressure_treatment = feat_.free_surface;
   phy_.wall_tension = c.wall_tension;
-  phy_.wall_stretch = c.wall_stretch;
   phy_.no_slip = feat_.no_slip;
 
   WorkLayout layout;

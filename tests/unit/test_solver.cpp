@@ -1149,26 +1149,6 @@ TEST(NegativePressure, FluidPairsKeepTension) {
   EXPECT_NEAR(on[0], -on_k[0], 1e-5f * std::abs(on[0]));
 }
 
-// The density counterpart of Eq. 6: a free-surface particle leaving the wall is not stretched by
-// the ghosts (the surface separates, air fills the gap); moving onto the wall it is compressed
-// as before; below the surface, and with wall_stretch = true, the continuity is the paper's.
-TEST(NegativePressure, GhostsDoNotStretchSurfaceParticle) {
-  WallConfig w(0, 0, false);
-  auto drho = [&](Real w_z, bool surface, bool stretch) {
-    w.ps.vel[1][w.i] = w_z;
-    w.phy.wall_stretch = stretch;
-    w.acc(true, surface, w.i);
-    return w.ps.drho[w.i];
-  };
-  const Real leaving_paper = drho(1, true, true);
-  EXPECT_LT(leaving_paper, 0.0f);        // the wall stretches it as the equations are written
-  EXPECT_EQ(drho(1, true, false), 0.0f); // the only neighbours are ghosts: no stretch at all
-  EXPECT_EQ(drho(1, false, false), leaving_paper); // not at the surface: unchanged
-  const Real arriving = drho(-1, true, true);
-  EXPECT_GT(arriving, 0.0f); // onto the wall: compressed, with or without the rule
-  EXPECT_EQ(drho(-1, true, false), arriving);
-}
-
 } // namespace
 
 // ---------------------------------------------------------------------------------------------

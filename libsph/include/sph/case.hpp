@@ -180,11 +180,6 @@ struct Case {
   // of a fluid and a ghost particle is never negative, so a wall never pulls the fluid and the
   // flow may leave it (behind a transom stern). true: walls carry tension below the surface.
   bool wall_tension = true;
-  // The density counterpart of Eq. 6 (with negative_pressure_treatment): false drops the ghosts'
-  // net contribution to a free-surface particle's continuity equation where it would lower the
-  // density (the surface separates from the wall and air fills the gap, so the wall does not
-  // stretch it); true (the default) keeps it, as the paper's equations are written.
-  bool wall_stretch = true;
   // Blow-up detection after every step: a fluid-like particle faster than blowup_speed c0, or
   // with |rho/rho0 - 1| above blowup_density, stops the run (and any non-finite value).
   double blowup_speed = 1.0;

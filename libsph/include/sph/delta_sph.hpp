@@ -37,8 +37,7 @@ struct Physics {
   std::array<double, 3> g{};                // gravity, first D components used
   bool negative_pressure_treatment = false; // Eq. 6 (needs free_surface)
   bool wall_tension = true;                 // false: Eq. 6's clipping for every fluid-ghost pair
-  bool wall_stretch = true; // false: the ghosts never lower a free-surface particle's density
-  bool no_slip = false;     // some solid is no-slip: ghost velocities are extrapolated
+  bool no_slip = false; // some solid is no-slip: ghost velocities are extrapolated
 };
 
 /// Largest speed and acceleration magnitude of the fluid, for the time-step limits.
