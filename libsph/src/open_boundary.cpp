@@ -97,11 +97,10 @@ template <int D> TankExit<D>::TankExit(const Case &c) {
   over_hi = hi;
   if (tank.open_top) {
     top = tank.max[D - 1];
-    for (int d = 0; d < D - 1; ++d) {
-      const bool open_x = d == 0 && c.open_boundary.has_value(); // the buffers' ends stay
-      if (!open_x && !(D == 3 && d == 1 && tank.symmetry_min_y))
+    for (int d = 0; d < D - 1; ++d) { // the buffers' ends and a symmetry plane stay
+      if (tank_wall<D>(c, d, false))
         over_lo[d] = tank.min[d];
-      if (!open_x)
+      if (tank_wall<D>(c, d, true))
         over_hi[d] = tank.max[d];
     }
   }

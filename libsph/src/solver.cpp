@@ -159,9 +159,8 @@ template <int D> void Solver<D>::guard_walls() {
     for (int d = 0; d < D; ++d) {
       lo[d] = c.tank->min[d];
       hi[d] = c.tank->max[d];
-      const bool open_x = d == 0 && c.open_boundary.has_value();
-      wall_lo[d] = !open_x && !(D == 3 && d == 1 && c.tank->symmetry_min_y);
-      wall_hi[d] = !open_x && !(d == D - 1 && c.tank->open_top);
+      wall_lo[d] = tank_wall<D>(c, d, false);
+      wall_hi[d] = tank_wall<D>(c, d, true);
     }
   const double on_wall = 0.5 * c.dx; // an obstacle face this close to a tank wall lies on it
   const std::size_t n = ps_.size();

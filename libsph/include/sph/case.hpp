@@ -210,4 +210,17 @@ Case parse_case(const std::string &text, const std::filesystem::path &name);
 /// c0 of Eq. 2 (or the explicit sound_speed).
 double sound_speed(const Case &c);
 
+/// Whether the tank has a wall at the min face (max_face false) or the max face of axis d of a
+/// D-dimensional scene: not along x where the open boundaries run, not at a symmetry plane, not
+/// at an open top. False without a tank.
+template <int D> bool tank_wall(const Case &c, int d, bool max_face) {
+  if (!c.tank)
+    return false;
+  if (d == 0 && c.open_boundary.has_value())
+    return false;
+  if (max_face)
+    return !(d == D - 1 && c.tank->open_top);
+  return !(D == 3 && d == 1 && c.tank->symmetry_min_y);
+}
+
 } // namespace sph
