@@ -520,6 +520,10 @@ void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) 
     ctx.fail(child(ob, "water_level").source(), "open_boundary.water_level",
              "must lie inside the tank (" + fmt(tank.min[v]) + ", " + fmt(tank.max[v]) + "], got " +
                  fmt(o.water_level));
+  if (o.outflow_level && !(*o.outflow_level > tank.min[v] && *o.outflow_level <= o.water_level))
+    ctx.fail(child(ob, "outflow_level").source(), "open_boundary.outflow_level",
+             "must lie between the tank's floor and water_level (" + fmt(tank.min[v]) + ", " +
+                 fmt(o.water_level) + "], got " + fmt(*o.outflow_level));
 }
 
 const std::vector<std::pair<std::string_view, Slip>> slips = {{"no-slip", Slip::no_slip},
@@ -655,6 +659,8 @@ const Schema<Case> &case_schema() {
       {"inflow_length", R::required, number(&OpenBoundarySpec::inflow_length, positive)},
       {"outflow_length", R::required, number(&OpenBoundarySpec::outflow_length, positive)},
       {"water_level", R::required, number(&OpenBoundarySpec::water_level, non_negative)},
+      {"outflow_level", R::optional,
+       optional_number(&OpenBoundarySpec::outflow_level, non_negative)},
   }};
   // [post] belongs to sph-post (libpost); positions in its product frame (see PostSpec).
   static const Schema<PostGaugeSpec> post_gauge{{

@@ -53,7 +53,7 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   rho0_ = c.density;
   rho0_g_ = c.density * g;
   inv_c02_ = 1.0 / (c0 * c0);
-  level_ = ob.water_level;
+  level_ = ob.outflow_level.value_or(ob.water_level); // the pressure outlet's level
   for (std::size_t i = 0; i < ps.size(); ++i) {
     if (ps.kind[i] != k_inflow || ps.pos[0][i] > x_up + 0.25 * dx_)
       continue;
@@ -161,8 +161,9 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
       if (x >= x_out0_) {
         k = k_outflow;
         tot_.mass_out += ps.mass[i];
-        // A pressure outlet: the density (frozen from here on) is that of the still-water
-        // hydrostatic pressure at the particle's depth, which pins the level at the outlet.
+        // A pressure outlet: the density (frozen from here on) is that of the hydrostatic
+        // pressure below the outflow's level at the particle's depth, which pins the level at
+        // the outlet.
         // Keeping the entry density instead leaves the level free to drift (measured: the tank's
         // mass drifted by -0.7 % in 2D and +2.9 % in 3D over five flow-through times).
         const double p = std::max(0.0, rho0_g_ * (level_ - double(ps.pos[D - 1][i])));

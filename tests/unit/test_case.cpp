@@ -479,6 +479,25 @@ TEST(CaseErrors, CylinderAndViscousFlowKeys) {
   EXPECT_DOUBLE_EQ(sph::parse_case(text, "test.toml").background_pressure, 100.0);
 }
 
+// The outflow's own level (a free outfall) lies between the floor and the inflow's level.
+TEST(CaseErrors, OutflowLevel) {
+  const std::string base =
+      replace(dam2d, "slip = \"no-slip\"", "slip = \"free-slip\"") +
+      "[open_boundary]\nvelocity = 1.0\ninflow_length = 0.04\noutflow_length = 0.04\n"
+      "water_level = 0.6\n";
+  EXPECT_FALSE(sph::parse_case(base, "test.toml").open_boundary->outflow_level.has_value());
+  const Case c = sph::parse_case(base + "outflow_level = 0.2\n", "test.toml");
+  EXPECT_DOUBLE_EQ(*c.open_boundary->outflow_level, 0.2);
+  std::string text = base + "outflow_level = 0.7\n";
+  expect_error(text, line_of(text, "outflow_level"), "open_boundary.outflow_level",
+               "must lie between the tank's floor and water_level");
+  text = base + "outflow_level = 0.0\n";
+  expect_error(text, line_of(text, "outflow_level"), "open_boundary.outflow_level",
+               "must lie between the tank's floor and water_level");
+  text = base + "outflow_level = \"low\"\n";
+  expect_error(text, line_of(text, "outflow_level"), "open_boundary.outflow_level", "number");
+}
+
 TEST(CaseErrors, NoSlipTankWithOpenBoundaries) {
   std::string text = dam2d + "[open_boundary]\nvelocity = 1.0\ninflow_length = 0.04\n"
                              "outflow_length = 0.04\nwater_level = 0.6\n";

@@ -163,6 +163,38 @@ TEST(OpenBoundary, ParticleOverTheWallIsRemovedAndCounted) {
     EXPECT_NE(s.particles().id[k], 999999u);
 }
 
+// The pressure outlet: fluid entering the outflow zone takes the density of the hydrostatic
+// pressure below the outflow's level at its depth, the still-water level by default, or
+// open_boundary.outflow_level (a free outfall) where the case sets one.
+TEST(OpenBoundary, OutletDensityBelowTheOutflowLevel) {
+  for (const double level : {-1.0, 0.1}) { // -1: not set (the still-water level, 0.3 m)
+    sph::Case c = stream_case(0.1);
+    if (level > 0)
+      c.open_boundary->outflow_level = level;
+    const double z_level = level > 0 ? level : 0.3;
+    ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+    sph::OpenBoundary<2> ob(c, ps, {});
+    std::uint32_t id = 900000;
+    for (const float z : {0.05f, 0.2f}) {
+      const std::size_t i = ps.add({0.95f, z}, Kind::fluid, 1010.0f, 0.0f, 0.625f);
+      ps.id[i] = id++;
+    }
+    ob.apply(ps, 0.0);
+    const double c0 = sph::sound_speed(c);
+    int found = 0;
+    for (std::size_t i = 0; i < ps.size(); ++i) {
+      if (ps.id[i] < 900000u)
+        continue;
+      ++found;
+      EXPECT_EQ(ps.kind_of(i), Kind::outflow);
+      const double z = ps.pos[1][i];
+      const double p = std::max(0.0, 1000.0 * 9.81 * (z_level - z));
+      EXPECT_NEAR(ps.rho[i], 1000.0 + p / (c0 * c0), 1e-4) << "level " << z_level << ", z " << z;
+    }
+    EXPECT_EQ(found, 2);
+  }
+}
+
 // Above an open top the side walls end: a particle beyond a side wall's inner face there has
 // gone over the wall (onto its top or out of the tank) and has left; in the wall layers below the
 // top it is the wall guard's (Solver::guard_walls); beyond the open x faces the buffers' ends and

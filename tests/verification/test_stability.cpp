@@ -454,19 +454,16 @@ struct PlateRun {
   double density_bound = 0;
 };
 
-/// The thin-plate scene (cases/stability/thin_plate_2d.toml) with its plate `thickness_dx` dx
-/// thick, hanging from above the surface down to half the depth (the case's) or standing on the
-/// floor up to half the depth (on_floor), run to t_end.
+/// The thin-plate scenes with their plate `thickness_dx` dx thick: hanging from above the
+/// surface down to half the depth, a sluice gate with a free outfall
+/// (cases/stability/thin_plate_2d.toml), or standing on the floor up to half the depth, a weir
+/// (on_floor, cases/stability/thin_weir_2d.toml), run to t_end.
 PlateRun thin_plate(double thickness_dx, bool on_floor, double t_end, const std::string &tag) {
-  sph::Case c = sph::read_case(verify::source_dir() / "cases" / "stability" / "thin_plate_2d.toml");
+  sph::Case c = sph::read_case(verify::source_dir() / "cases" / "stability" /
+                               (on_floor ? "thin_weir_2d.toml" : "thin_plate_2d.toml"));
   c.t_end = t_end;
   sph::ObstacleSpec &o = c.obstacles.at(0);
   o.max[0] = o.min[0] + thickness_dx * c.dx;
-  const double depth = c.open_boundary->water_level - c.tank->min[1];
-  if (on_floor) {
-    o.min[1] = c.tank->min[1];
-    o.max[1] = c.tank->min[1] + 0.5 * depth;
-  }
   PlateRun r;
   r.run = run<2>(c, tag);
   r.plate = check_plate<2>(r.run, c, {o.min[0], o.max[0], o.min[1], o.max[1]}, c.tank->min[1]);
@@ -474,11 +471,11 @@ PlateRun thin_plate(double thickness_dx, bool on_floor, double t_end, const std:
   // Bound: twice the largest static plus dynamic compression the flow can produce,
   // (g H + U^2 / 2) / c0^2 with the case's expected depth (the backed-up level) and speed (the
   // jet past the plate's end), twice for an acoustic wave reflected at a wall; plus the
-  // water-hammer compression U / c0 of an impact at that speed (p = rho0 c0 U): the jet from
-  // under the hanging plate and the nappe over the weir land on the floor, and the backed-up
-  // water breaks upstream. Until stop 12 the bound had no impact term (0.0212 here) and the full
-  // forms failed it on those impacts alone (0.071 at most, the bulk below 0.008); the KCS scene
-  // (below) and the violent impact already allowed for them.
+  // water-hammer compression U / c0 of an impact at that speed (p = rho0 c0 U): the surge
+  // through the gate in the ramp and the nappe over the weir land on the water and the floor, and
+  // the weir's backed-up water breaks upstream. Until stop 12 the bound had no impact term (0.0212
+  // here) and the full forms failed it on those impacts alone (0.071 at most, the bulk below
+  // 0.008); the KCS scene (below) and the violent impact already allowed for them.
   const double c0 = sph::sound_speed(c);
   r.density_bound =
       2 * (9.81 * c.expected_depth + 0.5 * c.expected_velocity * c.expected_velocity) / (c0 * c0) +
@@ -500,16 +497,15 @@ void expect_no_leak(const PlateRun &r) {
 }
 
 // 4. A plate thinner than the kernel support (2 dx; the support 2h is 4 dx) hanging into a
-//    stream, from above the surface down to half the depth: the stream goes under it. CI: to
-//    t = 4 s (the ramp, 1 s, and 3 s of flow); full form (SPH_STABILITY_FULL=1): to t = 11 s, and
-//    the plate 1 dx thick as well. Measured, full form (stop 12, one thread): no leak and nothing
-//    inside at either thickness, but at 2 dx the density bound fails, 0.181 against 0.121 at
-//    t = 9.02 s at the top of the inflow buffer (x = 0.09 m, z = 0.41 m), 0.020 up to t = 8 s
-//    (1 dx: 0.048, passes). This scene has no steady state: against the outflow's still-water
-//    tailwater (0.5 m) the submerged sluice needs about 1.05 m upstream to pass the inflow's
-//    0.5 m^2/s, so the backed-up water rises, stands over the inflow buffer's top (0.5 m) and
-//    spills out upstream through it (190 to 260 kg by t = 11 s), ever more violently. The figures
-//    of that phase depend on the thread count (stop 11, another count: 0.031 / 0.071).
+//    stream, from above the surface down to 0.22 m above the floor: a sluice gate, the stream
+//    goes under it and leaves as a supercritical jet (a free outfall). CI: to t = 4 s (the ramp,
+//    1 s, and 3 s of flow); full form (SPH_STABILITY_FULL=1): to t = 11 s, and the plate 1 dx
+//    thick as well. Measured, full form (stop 13, one thread): 0 leaks and nothing inside at
+//    either thickness, |rho/rho0 - 1| 0.0197 / 0.0181 (2 dx / 1 dx), upstream level steady at
+//    0.48 m from t = 5 s. Until stop 12 the outflow held a 0.5 m tailwater, the scene had no
+//    steady state (the drowned gate needed about 1 m upstream), the backed-up water spilled out
+//    upstream over the inflow buffer, and at 2 dx the full form failed the density bound there
+//    (0.181 at t = 9.02 s); see cases/stability/thin_plate_2d.toml.
 TEST(Stability, ThinPlateInAStream) {
   const bool full = full_form();
   const PlateRun r2 = thin_plate(2, false, full ? 11.0 : 4.0, "thin_plate_2dx");

@@ -42,6 +42,10 @@ struct OpenBoundarySpec {
   double inflow_length = 0.0;  // [m], at least the kernel support 2h
   double outflow_length = 0.0; // [m], at least the kernel support 2h
   double water_level = 0.0;    // still-water level [m] (z; y in 2D): new inflow layers below it
+  // The outflow's level [m] (default water_level): its pressure outlet sets the hydrostatic
+  // pressure below it. Lower than water_level for a free outfall (a stream that leaves
+  // supercritical, as behind a sluice gate), so that the upstream level is not backed up.
+  std::optional<double> outflow_level;
 };
 
 /// [[geometry.fluid]]: a block of fluid particles on the lattice.

@@ -7,10 +7,10 @@
 //                 x_in0 + dx/2 (so the buffer is never thinner than the zone: the fluid behind
 //                 it always has a full kernel support), below the still-water level.
 //   outflow zone [x_out0, x_out1]: fluid that crosses x_out0 becomes an outflow particle and keeps
-//                 the velocity it entered with, with the density of the still-water hydrostatic
-//                 pressure at its depth (a pressure outlet); rates frozen (but for the ramp's
-//                 uniform acceleration dU/dt, which every moving particle gets while U ramps up);
-//                 it is removed once it passes x_out1.
+//                 the velocity it entered with, with the density of the hydrostatic pressure
+//                 below the outflow's level at its depth (a pressure outlet); rates frozen (but
+//                 for the ramp's uniform acceleration dU/dt, which every moving particle gets
+//                 while U ramps up); it is removed once it passes x_out1.
 //   elsewhere:   a fluid-like particle outside the tank (a splash over a side wall, through the
 //                 floor or out of the inflow's upstream face) is removed and counted.
 //
