@@ -2,15 +2,19 @@
 // products of the paper's Section 4 that the case's [post] section (or --products) asks for:
 // raw particles, free surface, wave gauges, mean wave-height map, velocity slices, hull wave
 // profile (libpost; see post/products.hpp). The snapshots are read from DIR/run when it holds
-// any, else from DIR (or from --run RUN).
+// any, else from DIR (or from --run RUN). With --compare it writes instead the scene's error
+// against run time (post/work_precision.hpp): DIR and the runs listed, against the finest.
 #include <chrono>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <stdexcept>
+#include <vector>
 
 #include "cli.hpp"
 #include "post/products.hpp"
 #include "post/series.hpp"
+#include "post/work_precision.hpp"
 #include "sph/case.hpp"
 
 namespace fs = std::filesystem;
@@ -22,7 +26,11 @@ int main(int argc, char **argv) {
       {{"--products LIST", "products to make, replacing the case's [post] switches: all, none or "
                            "a comma list of particles, free_surface, gauges, mean_map, slices, "
                            "hull_profile"},
-       {"--run DIR", "snapshot folder (default: OUT/run if it holds snapshots, else OUT)"}},
+       {"--run DIR", "snapshot folder (default: OUT/run if it holds snapshots, else OUT)"},
+       {"--compare LIST", "comma list of output folders of the same scene at other resolutions "
+                          "(each post-processed): writes only OUT/post/work_precision.csv and "
+                          ".png, the hull wave profile and WG1 of all of them against the finest, "
+                          "over [post] mean_map_start to mean_map_end"}},
       {}};
   const cli::Args args = cli::parse(argc, argv, spec);
   try {
@@ -30,6 +38,29 @@ int main(int argc, char **argv) {
     post::Products what = post::products_from_case(c.post);
     if (auto it = args.options.find("--products"); it != args.options.end())
       what = post::parse_products(it->second);
+    if (auto it = args.options.find("--compare"); it != args.options.end()) {
+      std::vector<fs::path> runs{args.out};
+      std::string list = it->second;
+      for (std::size_t at = 0; at <= list.size();) {
+        const std::size_t end = std::min(list.find(',', at), list.size());
+        if (end > at)
+          runs.emplace_back(list.substr(at, end - at));
+        at = end + 1;
+      }
+      if (runs.size() < 2)
+        throw std::runtime_error("--compare: no folder given");
+      const auto rows = post::kcs_work_precision(runs, c.post.lpp > 0 ? c.post.lpp : 1.0,
+                                                 c.post.mean_map_start, c.post.mean_map_end);
+      const fs::path csv = fs::path(args.out) / "post" / "work_precision.csv";
+      const bool png = post::write_work_precision(csv, rows);
+      std::printf("sph-post: %s%s\n", csv.c_str(),
+                  png ? " and work_precision.png" : " (no PNG: gnuplot missing, or no error > 0)");
+      for (const auto &r : rows)
+        std::printf("  %-24s dx %-6g %9zu particles %6lld steps %9.0f s wall  %-20s %.4g\n",
+                    r.variant.c_str(), r.dx, r.particles, static_cast<long long>(r.steps), r.wall_s,
+                    r.error_name.c_str(), r.error);
+      return 0;
+    }
     fs::path run = args.out;
     if (auto it = args.options.find("--run"); it != args.options.end())
       run = it->second;

@@ -4,11 +4,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <iterator>
 #include <map>
 #include <sstream>
 #include <stdexcept>
+
+#include <omp.h>
 
 #include "sph/probes.hpp"
 #include "sph/snapshot.hpp"
@@ -181,6 +184,67 @@ private:
   std::ofstream out_;
 };
 
+/// The run's cost log, run_log.csv: one row per snapshot written, with the wall and CPU time
+/// the series has taken to reach it, summed over the invocations that made it (a resumed run
+/// continues from the row of the snapshot it resumed from; rows after it, from a run killed
+/// later, are dropped). CPU time is the process's, all threads together: on a shared machine it
+/// measures the work where the wall time also counts the waiting. Work done after the last
+/// snapshot of a killed run is lost and not counted.
+class RunLog {
+public:
+  RunLog(const fs::path &file, double t_resume, bool resume) : file_(file) {
+    const std::string header = "snapshot,time,step,particles,threads,wall_s,cpu_s";
+    std::string kept;
+    if (resume && fs::exists(file)) {
+      std::ifstream in(file);
+      std::string line;
+      std::getline(in, line); // the header
+      while (std::getline(in, line)) {
+        long long k = 0, step = 0, n = 0;
+        int threads = 0;
+        double t = 0, wall = 0, cpu = 0;
+        if (std::sscanf(line.c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &threads,
+                        &wall, &cpu) != 7 ||
+            t > t_resume * (1 + 1e-12) + 1e-12)
+          continue;
+        kept += line + "\n";
+        wall0_ = wall;
+        cpu0_ = cpu;
+      }
+    }
+    const fs::path tmp = file.string() + ".tmp";
+    {
+      std::ofstream out(tmp, std::ios::trunc);
+      out << header << "\n" << kept;
+      out.close();
+      if (!out)
+        throw std::runtime_error("cannot write " + tmp.string());
+    }
+    fs::rename(tmp, file);
+    out_.open(file, std::ios::app);
+    out_.precision(9);
+  }
+
+  /// `wall_s` and `cpu_s`: this invocation's, since the solver started.
+  void record(std::int64_t snapshot, double t, std::int64_t step, std::size_t particles,
+              double wall_s, double cpu_s) {
+    out_ << snapshot << "," << t << "," << step << "," << particles << "," << omp_get_max_threads()
+         << "," << wall0_ + wall_s << "," << cpu0_ + cpu_s << "\n";
+    out_.flush();
+  }
+
+private:
+  fs::path file_;
+  std::ofstream out_;
+  double wall0_ = 0, cpu0_ = 0; // the series' times at the snapshot resumed from
+};
+
+double process_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   fs::create_directories(opt.out_dir);
   ParticleStore<D> ps;
@@ -237,22 +301,28 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
     }
   Monitors<D> monitors(c, opt.out_dir / "monitors.csv", next_mon, mon_dt, opt.resume);
 
+  RunLog run_log(opt.out_dir / "run_log.csv", t0, opt.resume);
+  const auto wall0 = std::chrono::steady_clock::now();
+  const double cpu0 = process_cpu_s();
+  auto wall = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
+  };
+
   auto write_snap = [&](std::int64_t k) {
     solver.refresh();
     out_meta.time = solver.time();
     out_meta.step = solver.step();
     out_meta.counters = solver.counters();
+    // The cost row first: a run killed between the two resumes from the previous snapshot and
+    // drops the row; the other order would leave a snapshot without its row.
+    run_log.record(k, solver.time(), solver.step(), solver.particles().size(), wall(),
+                   process_cpu_s() - cpu0);
     write_snapshot(opt.out_dir / snapshot_name(k), solver.particles(), out_meta);
     series[k] = XdmfEntry{snapshot_name(k), solver.time(), solver.particles().size(), D};
     std::vector<XdmfEntry> v;
     for (auto &[kk, e] : series)
       v.push_back(e);
     write_xdmf(opt.out_dir / "snapshots.xdmf", v);
-  };
-
-  const auto wall0 = std::chrono::steady_clock::now();
-  auto wall = [&] {
-    return std::chrono::duration<double>(std::chrono::steady_clock::now() - wall0).count();
   };
   double last_report = -1e9;
   RunResult res;

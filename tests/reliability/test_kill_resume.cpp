@@ -11,6 +11,7 @@
 #include <sys/inotify.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <map>
@@ -272,6 +273,36 @@ TEST(KillResume, EveryReportedSnapshotIsWholeAndResumeIsBitwise) {
         << "snapshot " << k;
   EXPECT_EQ(rel::slurp(run / "snapshots.xdmf"), rel::slurp(ref / "snapshots.xdmf"));
   EXPECT_EQ(rel::slurp(run / "monitors.csv"), rel::slurp(ref / "monitors.csv"));
+  // The cost log: one row per snapshot, in order, with the uninterrupted run's time, step and
+  // particle count, and the series' wall and CPU time never decreasing across the resumes.
+  const auto log = lines_of(rel::slurp(run / "run_log.csv"), true);
+  const auto log_ref = lines_of(rel::slurp(ref / "run_log.csv"), true);
+  ASSERT_EQ(log.size(), std::size_t(last_snapshot) + 2) << rel::slurp(run / "run_log.csv");
+  ASSERT_EQ(log_ref.size(), log.size());
+  EXPECT_EQ(log[0], "snapshot,time,step,particles,threads,wall_s,cpu_s");
+  double wall_prev = 0, cpu_prev = 0;
+  for (std::size_t i = 1; i < log.size(); ++i) {
+    long long k = -1, step = 0, n = 0, k_ref = -1, step_ref = 0, n_ref = 0;
+    int th = 0, th_ref = 0;
+    double t = 0, wall = -1, cpu = -1, t_ref = 0, wall_ref = 0, cpu_ref = 0;
+    ASSERT_EQ(std::sscanf(log[i].c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &th,
+                          &wall, &cpu),
+              7)
+        << log[i];
+    ASSERT_EQ(std::sscanf(log_ref[i].c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k_ref, &t_ref,
+                          &step_ref, &n_ref, &th_ref, &wall_ref, &cpu_ref),
+              7)
+        << log_ref[i];
+    EXPECT_EQ(k, static_cast<long long>(i) - 1);
+    EXPECT_EQ(k, k_ref);
+    EXPECT_EQ(t, t_ref);
+    EXPECT_EQ(step, step_ref);
+    EXPECT_EQ(n, n_ref);
+    EXPECT_GE(wall, wall_prev) << log[i];
+    EXPECT_GE(cpu, cpu_prev) << log[i];
+    wall_prev = wall;
+    cpu_prev = cpu;
+  }
   for (const auto &e : fs::directory_iterator(run))
     EXPECT_FALSE(e.path().extension() == ".tmp") << "left behind: " << e.path();
 }

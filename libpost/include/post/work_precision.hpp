@@ -1,0 +1,71 @@
+// Error against run time for the KCS scenes (issue 6): runs of one scene at several resolutions,
+// each post-processed by sph-post, compared with the finest of them. The errors are those of the
+// paper's Section 4 products that converge: the hull wave profile (Fig. 6) and gauge WG1
+// (Figs 9, 10), both over a time window after the bow wave has set up; the cost is the run's
+// wall and CPU time from sph-run's run_log.csv. The rows have the columns of the verification
+// scenes' work_precision.csv.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace post {
+
+/// The last row of RUN/run_log.csv: what the series cost to reach its last snapshot.
+struct RunCost {
+  double time = 0;
+  std::int64_t steps = 0;
+  std::size_t particles = 0;
+  int threads = 0;
+  double wall_s = 0, cpu_s = 0;
+};
+/// Throws std::runtime_error naming the file when it is missing or has no whole row.
+RunCost read_run_cost(const std::filesystem::path &run_log_csv);
+
+/// A profile or series as (abscissa, value) pairs, ascending in the abscissa.
+struct Curve {
+  std::vector<double> x, y;
+  /// Linear interpolation; NaN outside [x.front(), x.back()].
+  double at(double xq) const;
+};
+
+/// The hull wave profile z/Lpp against x/Lpp, averaged over the rows of hull_wave_profile.csv
+/// with t0 <= time <= t1 (NaN values, where the hull side is dry, left out).
+Curve mean_hull_profile(const std::filesystem::path &csv, double t0, double t1);
+
+/// One gauge's column of gauges.csv (time, z_p [m]) for t0 <= time <= t1; NaN rows left out.
+Curve gauge_series(const std::filesystem::path &csv, const std::string &gauge, double t0,
+                   double t1);
+
+struct WorkPrecisionRow {
+  std::string scene, variant;
+  double resolution = 0; // Lpp / dx
+  double dx = 0;
+  std::size_t particles = 0;
+  std::int64_t steps = 0;
+  double wall_s = 0;
+  std::string error_name;
+  double error = 0;
+  std::string figures; // name=value;...
+};
+
+/// Compares the runs (output folders of sph-run + sph-post: snapshots in DIR or DIR/run,
+/// DIR/post/hull_wave_profile.csv and gauges.csv, DIR/run_log.csv) with the one of smallest dx,
+/// over t0 <= t <= t1 (t1 <= 0: each run's last snapshot). Errors, per run:
+///   hull_profile_rms: RMS over the reference's profile points of the difference in z/Lpp;
+///   hull_profile_rel_l2: the same difference's L2 norm over the reference's;
+///   wg1_mean_rel: |mean WG1 - the reference's| / |the reference's mean| over the window;
+///   wg1_rms_rel: RMS of the WG1 series' difference at the reference's times, over |its mean|.
+/// Throws std::runtime_error naming the file for a missing or unreadable product.
+std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<std::filesystem::path> &runs,
+                                                 double lpp, double t0, double t1);
+
+/// Writes the rows (the verification scenes' header) and, where gnuplot is installed, a PNG of
+/// each error against the wall time beside it (same name, .png); returns false if no PNG was
+/// made. Writes through a temporary name, so an existing file is replaced only when whole.
+bool write_work_precision(const std::filesystem::path &csv,
+                          const std::vector<WorkPrecisionRow> &rows);
+
+} // namespace post

@@ -1,0 +1,300 @@
+#include "post/work_precision.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+
+#include "post/series.hpp"
+#include "sph/snapshot.hpp"
+
+namespace post {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double nan = std::numeric_limits<double>::quiet_NaN();
+
+std::vector<std::string> split(const std::string &line) {
+  std::vector<std::string> v;
+  std::stringstream ss(line);
+  std::string f;
+  while (std::getline(ss, f, ','))
+    v.push_back(f);
+  return v;
+}
+
+/// A CSV with '#' comment lines, a header and numeric rows ("nan" allowed): the columns asked
+/// for, by name. Rows that do not parse whole are left out (a product cut short).
+std::vector<std::vector<double>> read_columns(const fs::path &file,
+                                              const std::vector<std::string> &names) {
+  std::ifstream in(file);
+  if (!in)
+    throw std::runtime_error(file.string() + ": cannot open (run sph-post on that run first)");
+  std::string line;
+  std::vector<std::string> header;
+  while (std::getline(in, line))
+    if (!line.empty() && line[0] != '#') {
+      header = split(line);
+      break;
+    }
+  std::vector<std::size_t> col;
+  for (const auto &n : names) {
+    const auto it = std::find(header.begin(), header.end(), n);
+    if (it == header.end())
+      throw std::runtime_error(file.string() + ": no column '" + n + "'");
+    col.push_back(std::size_t(it - header.begin()));
+  }
+  std::vector<std::vector<double>> out(names.size());
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#')
+      continue;
+    const auto f = split(line);
+    if (f.size() != header.size())
+      continue;
+    std::vector<double> v;
+    bool ok = true;
+    for (std::size_t c : col) {
+      char *end = nullptr;
+      const double x = std::strtod(f[c].c_str(), &end);
+      ok = ok && end != f[c].c_str() && *end == '\0';
+      v.push_back(x);
+    }
+    if (!ok)
+      continue;
+    for (std::size_t k = 0; k < v.size(); ++k)
+      out[k].push_back(v[k]);
+  }
+  return out;
+}
+
+fs::path snapshot_dir(const fs::path &run) {
+  return list_snapshots(run / "run").empty() ? run : run / "run";
+}
+
+std::string fmt(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+} // namespace
+
+double Curve::at(double xq) const {
+  if (x.empty() || !(xq >= x.front() && xq <= x.back()))
+    return nan;
+  const auto it = std::lower_bound(x.begin(), x.end(), xq);
+  const std::size_t j = std::size_t(it - x.begin());
+  if (j == 0 || x[j] == xq)
+    return y[j];
+  const double w = (xq - x[j - 1]) / (x[j] - x[j - 1]);
+  return (1 - w) * y[j - 1] + w * y[j];
+}
+
+RunCost read_run_cost(const fs::path &file) {
+  std::ifstream in(file);
+  if (!in)
+    throw std::runtime_error(file.string() +
+                             ": cannot open (sph-run writes it beside the snapshots)");
+  std::string line;
+  RunCost c;
+  bool any = false;
+  std::getline(in, line); // header
+  while (std::getline(in, line)) {
+    long long k = 0, step = 0, n = 0;
+    int threads = 0;
+    double t = 0, wall = 0, cpu = 0;
+    if (std::sscanf(line.c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &threads,
+                    &wall, &cpu) != 7)
+      continue;
+    c = {t, step, std::size_t(n), threads, wall, cpu};
+    any = true;
+  }
+  if (!any)
+    throw std::runtime_error(file.string() + ": no whole row");
+  return c;
+}
+
+Curve mean_hull_profile(const fs::path &csv, double t0, double t1) {
+  const auto c = read_columns(csv, {"time", "x_over_lpp", "z_over_lpp"});
+  std::map<double, std::pair<double, int>> acc;
+  for (std::size_t i = 0; i < c[0].size(); ++i) {
+    if (c[0][i] < t0 - 1e-9 || (t1 > 0 && c[0][i] > t1 + 1e-9) || !std::isfinite(c[2][i]))
+      continue;
+    auto &a = acc[c[1][i]];
+    a.first += c[2][i];
+    ++a.second;
+  }
+  Curve m;
+  for (auto &[x, a] : acc) {
+    m.x.push_back(x);
+    m.y.push_back(a.first / a.second);
+  }
+  if (m.x.empty())
+    throw std::runtime_error(csv.string() + ": no profile point in the window t = [" + fmt(t0) +
+                             ", " + (t1 > 0 ? fmt(t1) : std::string("end")) + "] s");
+  return m;
+}
+
+Curve gauge_series(const fs::path &csv, const std::string &gauge, double t0, double t1) {
+  const auto c = read_columns(csv, {"time", gauge});
+  Curve s;
+  for (std::size_t i = 0; i < c[0].size(); ++i)
+    if (c[0][i] >= t0 - 1e-9 && (t1 <= 0 || c[0][i] <= t1 + 1e-9) && std::isfinite(c[1][i])) {
+      s.x.push_back(c[0][i]);
+      s.y.push_back(c[1][i]);
+    }
+  if (s.x.empty())
+    throw std::runtime_error(csv.string() + ": gauge " + gauge + " has no value in the window");
+  return s;
+}
+
+std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &runs, double lpp,
+                                                 double t0, double t1) {
+  if (runs.empty())
+    throw std::runtime_error("kcs_work_precision: no run");
+  struct Run {
+    fs::path dir;
+    std::string name;
+    double dx = 0;
+    RunCost cost;
+    Curve profile, wg1;
+  };
+  std::vector<Run> rs;
+  for (const fs::path &d : runs) {
+    Run r;
+    r.dir = d;
+    const auto snaps = list_snapshots(snapshot_dir(d));
+    if (snaps.empty())
+      throw std::runtime_error(d.string() + ": no snapshot (snap_NNNNNN.h5) in it or in run/");
+    const sph::SnapshotMeta m = sph::read_snapshot_meta(snaps.front());
+    r.name = m.case_name;
+    r.dx = m.dx;
+    r.cost = read_run_cost(d / "run_log.csv");
+    r.profile = mean_hull_profile(d / "post" / "hull_wave_profile.csv", t0, t1);
+    r.wg1 = gauge_series(d / "post" / "gauges.csv", "WG1", t0, t1);
+    rs.push_back(std::move(r));
+  }
+  std::stable_sort(rs.begin(), rs.end(), [](const Run &a, const Run &b) { return a.dx < b.dx; });
+  const Run &ref = rs.front();
+  auto mean = [](const std::vector<double> &v) {
+    double s = 0;
+    for (double x : v)
+      s += x;
+    return s / double(v.size());
+  };
+  const double ref_wg1 = mean(ref.wg1.y);
+  double ref_norm = 0;
+  for (double z : ref.profile.y)
+    ref_norm += z * z;
+
+  std::vector<WorkPrecisionRow> rows;
+  for (const Run &r : rs) {
+    double sq = 0;
+    int n = 0;
+    for (std::size_t k = 0; k < ref.profile.x.size(); ++k) {
+      const double z = r.profile.at(ref.profile.x[k]);
+      if (!std::isfinite(z))
+        continue;
+      sq += (z - ref.profile.y[k]) * (z - ref.profile.y[k]);
+      ++n;
+    }
+    double wsq = 0;
+    int wn = 0;
+    for (std::size_t k = 0; k < ref.wg1.x.size(); ++k) {
+      const double z = r.wg1.at(ref.wg1.x[k]);
+      if (!std::isfinite(z))
+        continue;
+      wsq += (z - ref.wg1.y[k]) * (z - ref.wg1.y[k]);
+      ++wn;
+    }
+    const double wg1 = mean(r.wg1.y);
+    // The highest point of the mean profile and where it is (the bow crest).
+    const auto top = std::max_element(r.profile.y.begin(), r.profile.y.end());
+    const std::string figures =
+        "reference=" + ref.name + ";t0=" + fmt(t0) + ";t1=" + (t1 > 0 ? fmt(t1) : "end") +
+        ";cpu_s=" + fmt(r.cost.cpu_s) + ";threads=" + std::to_string(r.cost.threads) +
+        ";t_run=" + fmt(r.cost.time) + ";wg1_mean_m=" + fmt(wg1) +
+        ";profile_max_z_over_lpp=" + fmt(*top) +
+        ";profile_max_at_x_over_lpp=" + fmt(r.profile.x[std::size_t(top - r.profile.y.begin())]) +
+        ";profile_points=" + std::to_string(n) + ";wg1_points=" + std::to_string(wn);
+    auto row = [&](const char *name, double e) {
+      rows.push_back({ref.name, r.name, lpp / r.dx, r.dx, r.cost.particles, r.cost.steps,
+                      r.cost.wall_s, name, e, figures});
+    };
+    const double nan_if_none = std::numeric_limits<double>::quiet_NaN();
+    row("hull_profile_rms", n ? std::sqrt(sq / n) : nan_if_none);
+    row("hull_profile_rel_l2", n && ref_norm > 0 ? std::sqrt(sq / ref_norm) : nan_if_none);
+    row("wg1_mean_rel", std::abs(wg1 - ref_wg1) / std::abs(ref_wg1));
+    row("wg1_rms_rel", wn ? std::sqrt(wsq / wn) / std::abs(ref_wg1) : nan_if_none);
+  }
+  return rows;
+}
+
+bool write_work_precision(const fs::path &csv, const std::vector<WorkPrecisionRow> &rows) {
+  if (!csv.parent_path().empty())
+    fs::create_directories(csv.parent_path());
+  const fs::path tmp = csv.string() + ".tmp";
+  {
+    std::ofstream o(tmp, std::ios::trunc);
+    o.precision(8);
+    o << "scene,variant,resolution,dx,particles,steps,wall_s,error_name,error,figures\n";
+    for (const auto &r : rows)
+      o << r.scene << "," << r.variant << "," << r.resolution << "," << r.dx << "," << r.particles
+        << "," << r.steps << "," << r.wall_s << "," << r.error_name << "," << r.error << ","
+        << r.figures << "\n";
+    o.close();
+    if (!o)
+      throw std::runtime_error("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, csv);
+
+  // Error against wall time, one line per error, each point labelled Lpp/dx; the reference's
+  // own rows (error 0) cannot go on log axes and are left out.
+  fs::path png = csv;
+  png.replace_extension(".png");
+  const fs::path gp = csv.string() + ".gp";
+  std::map<std::string, std::vector<const WorkPrecisionRow *>> by_error;
+  for (const auto &r : rows)
+    if (r.error > 0 && std::isfinite(r.error) && r.wall_s > 0)
+      by_error[r.error_name].push_back(&r);
+  if (by_error.empty())
+    return false;
+  std::ofstream g(gp);
+  g << "set terminal pngcairo size 900,600 noenhanced\nset output '" << png.string() << ".tmp'\n"
+    << "set logscale xy\nset xlabel 'wall time [s]'\nset ylabel 'error against the finest run'\n"
+    << "set grid\nset key outside right\nset title '" << rows.front().scene
+    << ": error against run time (labels: Lpp/dx)'\nplot ";
+  int k = 0;
+  std::vector<fs::path> dats;
+  for (auto &[name, rs] : by_error) {
+    const fs::path dat = csv.string() + "." + std::to_string(k) + ".dat";
+    dats.push_back(dat);
+    std::ofstream d(dat);
+    for (const auto *r : rs)
+      d << r->wall_s << " " << r->error << " " << std::lround(r->resolution) << "\n";
+    g << (k ? ", " : "") << "'" << dat.string() << "' using 1:2 with linespoints lw 2 title '"
+      << name << "', '' using 1:2:3 with labels offset 1,1 notitle";
+    ++k;
+  }
+  g << "\n";
+  g.close();
+  const bool ok = std::system(("gnuplot '" + gp.string() + "' >/dev/null 2>&1").c_str()) == 0 &&
+                  fs::exists(png.string() + ".tmp");
+  if (ok)
+    fs::rename(png.string() + ".tmp", png);
+  std::error_code ec;
+  fs::remove(gp, ec);
+  fs::remove(png.string() + ".tmp", ec);
+  for (auto &d : dats)
+    fs::remove(d, ec);
+  return ok;
+}
+
+} // namespace post

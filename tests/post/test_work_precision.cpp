@@ -1,0 +1,143 @@
+// The KCS error against run time (post/work_precision.hpp) on products with a known answer: a
+// "fine" and a "coarse" run folder whose hull wave profiles differ by a constant 0.002 Lpp (both
+// linear in x, so that interpolation between the grids is exact) and whose WG1 differs by 10 %,
+// with rows outside the time window that must be left out.
+#include <gtest/gtest.h>
+
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <string>
+
+#include "post/work_precision.hpp"
+#include "sph/particles.hpp"
+#include "sph/snapshot.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+class WorkPrecision : public ::testing::Test {
+protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("sph_wp_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  /// A run folder: one snapshot (for the case name and dx), run_log.csv, and the two products.
+  /// Profile z/Lpp = 0.01 + 0.02 x/Lpp + offset at x/Lpp = 0, spacing, ..., 1; WG1 = wg1 m. In
+  /// the window's rows only; at t = 0.5 s (outside it) both are 1.0.
+  fs::path make_run(const std::string &name, double dx, double spacing, double offset, double wg1,
+                    double wall) {
+    const fs::path d = dir_ / name;
+    fs::create_directories(d / "post");
+    sph::ParticleStore<3> ps;
+    ps.add({0.0f, 0.0f, 0.0f}, sph::Kind::fluid, 1000.0f, 0.0f, 1.0f);
+    sph::SnapshotMeta m;
+    m.dx = dx;
+    m.h = 2 * dx;
+    m.c0 = 30;
+    m.case_name = name;
+    sph::write_snapshot(d / "snap_000000.h5", ps, m);
+    std::ofstream(d / "run_log.csv") << "snapshot,time,step,particles,threads,wall_s,cpu_s\n"
+                                     << "0,0,0,1000,2,0,0\n"
+                                     << "1,2,500,1200,2," << wall << "," << 1.9 * wall << "\n"
+                                     << "2,2.1,5"; // a row cut short by a kill: left out
+    std::ofstream p(d / "post" / "hull_wave_profile.csv");
+    p << "# wave profile\n# frame\ntime,x_p,x_over_lpp,y_p,z_p,z_over_lpp\n";
+    for (double t : {0.5, 1.5, 2.0})
+      for (int k = 0; k * spacing <= 1.0 + 1e-9; ++k) {
+        const double x = k * spacing;
+        const double z = t < 1 ? 1.0 : 0.01 + 0.02 * x + offset;
+        p << t << "," << 6 * x << "," << x << ",0.1," << 6 * z << "," << z << "\n";
+      }
+    p << "2.0,6,1,0.1,nan,nan\n"; // a dry point: left out
+    std::ofstream g(d / "post" / "gauges.csv");
+    g << "# wave gauges\ntime,WG1,WG2\n";
+    for (double t : {0.5, 1.5, 1.6, 1.7, 1.8, 1.9, 2.0})
+      g << t << "," << (t < 1 ? 1.0 : wg1) << ",0.5\n";
+    return d;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(WorkPrecision, AgainstTheFinestRun) {
+  const fs::path coarse = make_run("kcs_coarse", 0.04, 0.02, 0.002, 0.072, 100);
+  const fs::path fine = make_run("kcs_fine", 0.02, 0.01, 0.0, 0.08, 1000);
+  // The coarse run is listed first: the reference is the one of smallest dx all the same.
+  const auto rows = post::kcs_work_precision({coarse, fine}, 6.0, 1.0, 0.0);
+  ASSERT_EQ(rows.size(), 8u);
+  for (const auto &r : rows) {
+    EXPECT_EQ(r.scene, "kcs_fine");
+    EXPECT_NE(r.figures.find("reference=kcs_fine"), std::string::npos) << r.figures;
+    if (r.variant == "kcs_fine") {
+      EXPECT_DOUBLE_EQ(r.error, 0.0) << r.error_name;
+      EXPECT_DOUBLE_EQ(r.wall_s, 1000.0);
+      EXPECT_NEAR(r.resolution, 300.0, 1e-9);
+    } else {
+      EXPECT_EQ(r.variant, "kcs_coarse");
+      EXPECT_EQ(r.particles, 1200u); // the last whole row of run_log.csv
+      EXPECT_EQ(r.steps, 500);
+      EXPECT_DOUBLE_EQ(r.wall_s, 100.0);
+      EXPECT_NE(r.figures.find("cpu_s=190"), std::string::npos) << r.figures;
+      EXPECT_NEAR(r.resolution, 150.0, 1e-9);
+    }
+  }
+  auto error = [&](const std::string &variant, const std::string &name) {
+    for (const auto &r : rows)
+      if (r.variant == variant && r.error_name == name)
+        return r.error;
+    return -1.0;
+  };
+  EXPECT_NEAR(error("kcs_coarse", "hull_profile_rms"), 0.002, 1e-12);
+  // ||0.002|| / ||0.01 + 0.02 x|| over the fine grid's 101 points.
+  double norm = 0;
+  for (int k = 0; k <= 100; ++k)
+    norm += std::pow(0.01 + 0.02 * k * 0.01, 2);
+  EXPECT_NEAR(error("kcs_coarse", "hull_profile_rel_l2"), std::sqrt(101 * 0.002 * 0.002 / norm),
+              1e-12);
+  EXPECT_NEAR(error("kcs_coarse", "wg1_mean_rel"), 0.1, 1e-12);
+  EXPECT_NEAR(error("kcs_coarse", "wg1_rms_rel"), 0.1, 1e-12);
+
+  // The CSV has the verification scenes' header and one line per row.
+  const fs::path csv = dir_ / "out" / "work_precision.csv";
+  post::write_work_precision(csv, rows);
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "scene,variant,resolution,dx,particles,steps,wall_s,error_name,error,figures");
+  int n = 0;
+  while (std::getline(in, line))
+    ++n;
+  EXPECT_EQ(n, 8);
+  EXPECT_FALSE(fs::exists(csv.string() + ".tmp"));
+}
+
+TEST_F(WorkPrecision, MissingProductNamesTheFile) {
+  const fs::path fine = make_run("kcs_fine", 0.02, 0.01, 0.0, 0.08, 1000);
+  const fs::path coarse = make_run("kcs_coarse", 0.04, 0.02, 0.002, 0.072, 100);
+  fs::remove(coarse / "post" / "gauges.csv");
+  try {
+    post::kcs_work_precision({fine, coarse}, 6.0, 1.0, 0.0);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error &e) {
+    EXPECT_NE(std::string(e.what()).find((coarse / "post" / "gauges.csv").string()),
+              std::string::npos)
+        << e.what();
+  }
+  fs::remove(fine / "run_log.csv");
+  EXPECT_THROW(post::read_run_cost(fine / "run_log.csv"), std::runtime_error);
+  // A window with no data is an error, not a silent zero.
+  EXPECT_THROW(post::mean_hull_profile(fine / "post" / "hull_wave_profile.csv", 3.0, 4.0),
+               std::runtime_error);
+}
+
+} // namespace
