@@ -9,6 +9,7 @@
 #include <map>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "post/series.hpp"
 #include "sph/snapshot.hpp"
@@ -82,6 +83,21 @@ std::string fmt(double v) {
   char b[64];
   std::snprintf(b, sizeof b, "%.6g", v);
   return b;
+}
+
+/// The sum of (run - ref)^2 at the reference's abscissae where the run has a value, and their
+/// count.
+std::pair<double, int> squared_difference(const Curve &run, const Curve &ref) {
+  double sq = 0;
+  int n = 0;
+  for (std::size_t k = 0; k < ref.x.size(); ++k) {
+    const double z = run.at(ref.x[k]);
+    if (!std::isfinite(z))
+      continue;
+    sq += (z - ref.y[k]) * (z - ref.y[k]);
+    ++n;
+  }
+  return {sq, n};
 }
 
 } // namespace
@@ -196,24 +212,8 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
 
   std::vector<WorkPrecisionRow> rows;
   for (const Run &r : rs) {
-    double sq = 0;
-    int n = 0;
-    for (std::size_t k = 0; k < ref.profile.x.size(); ++k) {
-      const double z = r.profile.at(ref.profile.x[k]);
-      if (!std::isfinite(z))
-        continue;
-      sq += (z - ref.profile.y[k]) * (z - ref.profile.y[k]);
-      ++n;
-    }
-    double wsq = 0;
-    int wn = 0;
-    for (std::size_t k = 0; k < ref.wg1.x.size(); ++k) {
-      const double z = r.wg1.at(ref.wg1.x[k]);
-      if (!std::isfinite(z))
-        continue;
-      wsq += (z - ref.wg1.y[k]) * (z - ref.wg1.y[k]);
-      ++wn;
-    }
+    const auto [sq, n] = squared_difference(r.profile, ref.profile);
+    const auto [wsq, wn] = squared_difference(r.wg1, ref.wg1);
     const double wg1 = mean(r.wg1.y);
     // The highest point of the mean profile and where it is (the bow crest).
     const auto top = std::max_element(r.profile.y.begin(), r.profile.y.end());
@@ -228,11 +228,10 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
       rows.push_back({ref.name, r.name, lpp / r.dx, r.dx, r.cost.particles, r.cost.steps,
                       r.cost.wall_s, name, e, figures});
     };
-    const double nan_if_none = std::numeric_limits<double>::quiet_NaN();
-    row("hull_profile_rms", n ? std::sqrt(sq / n) : nan_if_none);
-    row("hull_profile_rel_l2", n && ref_norm > 0 ? std::sqrt(sq / ref_norm) : nan_if_none);
+    row("hull_profile_rms", n ? std::sqrt(sq / n) : nan);
+    row("hull_profile_rel_l2", n && ref_norm > 0 ? std::sqrt(sq / ref_norm) : nan);
     row("wg1_mean_rel", std::abs(wg1 - ref_wg1) / std::abs(ref_wg1));
-    row("wg1_rms_rel", wn ? std::sqrt(wsq / wn) / std::abs(ref_wg1) : nan_if_none);
+    row("wg1_rms_rel", wn ? std::sqrt(wsq / wn) / std::abs(ref_wg1) : nan);
   }
   return rows;
 }

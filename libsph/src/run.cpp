@@ -41,6 +41,24 @@ std::vector<std::pair<std::uint8_t, std::string>> bodies(const Case &c) {
   return b;
 }
 
+/// Writes a log's header and the rows kept from an earlier run through a temporary name (so that
+/// a kill leaves the old file or the new one, never a half), and opens it for appending rows.
+std::ofstream rewrite_log(const fs::path &file, const std::string &header,
+                          const std::string &kept) {
+  const fs::path tmp = file.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << header << "\n" << kept;
+    out.close();
+    if (!out)
+      throw std::runtime_error("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, file);
+  std::ofstream out(file, std::ios::app);
+  out.precision(9);
+  return out;
+}
+
 /// Appends rows to monitors.csv: time and every probe the case asks for.
 template <int D> class Monitors {
 public:
@@ -92,17 +110,7 @@ public:
           kept += line + "\n";
       }
     }
-    const fs::path tmp = file.string() + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::trunc);
-      out << header << "\n" << kept;
-      out.close();
-      if (!out)
-        throw std::runtime_error("cannot write " + tmp.string());
-    }
-    fs::rename(tmp, file);
-    out_.open(file, std::ios::app);
-    out_.precision(9);
+    out_ = rewrite_log(file, header, kept);
   }
 
   void record(Solver<D> &s) {
@@ -212,17 +220,7 @@ public:
         cpu0_ = cpu;
       }
     }
-    const fs::path tmp = file.string() + ".tmp";
-    {
-      std::ofstream out(tmp, std::ios::trunc);
-      out << header << "\n" << kept;
-      out.close();
-      if (!out)
-        throw std::runtime_error("cannot write " + tmp.string());
-    }
-    fs::rename(tmp, file);
-    out_.open(file, std::ios::app);
-    out_.precision(9);
+    out_ = rewrite_log(file, header, kept);
   }
 
   /// `wall_s` and `cpu_s`: this invocation's, since the solver started.
