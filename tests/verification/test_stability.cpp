@@ -617,14 +617,14 @@ private:
 //    impulsively (cases/kcs/fr060_impulsive_coarse.toml: no ramp; the inflow buffer starts at U
 //    against water at rest). kcs-prep's fill (libgeom) and the solver run in-process. CI: to
 //    t = 0.2 s (the start's pressure front runs the tank's length; 144 steps); full form
-//    (SPH_STABILITY_FULL=1): to t = 2 s, the case's t_end. Measured, full form (stop 12, one
-//    thread, shared machine, 53 min): it runs to the end, no non-finite value, 0 particles inside
-//    the hull by more than dx/2 in 21 snapshots, balance kept, |rho/rho0 - 1| 0.119 (on the
-//    extruded hull's top by the stern at t = 2 s): pass. At stop 11 it failed on one spray
-//    particle (0.299): carried over the top of the tank's side wall by the bore, it was stretched
-//    over the wall's ghost layers; such a particle now leaves the tank at once (TankExit). Before
-//    the hull's guard, fluid got into the hull through its flat bottom and the run blew up at
-//    t = 0.688 s.
+//    (SPH_STABILITY_FULL=1): to t = 2 s, the case's t_end. Measured, full form (stop 13, the
+//    landed code, one thread, 49 min of CPU): it runs to the end, no non-finite value,
+//    0 particles inside the hull by more than dx/2 in 21 snapshots, balance kept,
+//    |rho/rho0 - 1| 0.0773: pass (stop 12, the build with the trial rule: 0.119). At stop 11 it
+//    failed on one spray particle (0.299): carried over the top of the tank's side wall by the
+//    bore, it was stretched over the wall's ghost layers; such a particle now leaves the tank at
+//    once (TankExit). Before the hull's guard, fluid got into the hull through its flat bottom and
+//    the run blew up at t = 0.688 s.
 TEST(Stability, KcsFr060ImpulsiveStart) {
   const bool full = full_form();
   sph::Case c =
