@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <sstream>
 #include <stdexcept>
 #include <vector>
 
@@ -40,13 +41,10 @@ int main(int argc, char **argv) {
       what = post::parse_products(it->second);
     if (auto it = args.options.find("--compare"); it != args.options.end()) {
       std::vector<fs::path> runs{args.out};
-      std::string list = it->second;
-      for (std::size_t at = 0; at <= list.size();) {
-        const std::size_t end = std::min(list.find(',', at), list.size());
-        if (end > at)
-          runs.emplace_back(list.substr(at, end - at));
-        at = end + 1;
-      }
+      std::stringstream list(it->second);
+      for (std::string dir; std::getline(list, dir, ',');)
+        if (!dir.empty())
+          runs.emplace_back(dir);
       if (runs.size() < 2)
         throw std::runtime_error("--compare: no folder given");
       const auto rows = post::kcs_work_precision(runs, c.post.lpp > 0 ? c.post.lpp : 1.0,

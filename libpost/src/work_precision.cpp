@@ -7,6 +7,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <utility>
@@ -113,28 +114,19 @@ double Curve::at(double xq) const {
   return (1 - w) * y[j - 1] + w * y[j];
 }
 
-RunCost read_run_cost(const fs::path &file) {
+sph::RunLogRow read_run_cost(const fs::path &file) {
   std::ifstream in(file);
   if (!in)
     throw std::runtime_error(file.string() +
                              ": cannot open (sph-run writes it beside the snapshots)");
+  std::optional<sph::RunLogRow> last;
   std::string line;
-  RunCost c;
-  bool any = false;
-  std::getline(in, line); // header
-  while (std::getline(in, line)) {
-    long long k = 0, step = 0, n = 0;
-    int threads = 0;
-    double t = 0, wall = 0, cpu = 0;
-    if (std::sscanf(line.c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &threads,
-                    &wall, &cpu) != 7)
-      continue;
-    c = {t, step, std::size_t(n), threads, wall, cpu};
-    any = true;
-  }
-  if (!any)
+  while (std::getline(in, line))
+    if (const auto row = sph::parse_run_log_row(line))
+      last = row;
+  if (!last)
     throw std::runtime_error(file.string() + ": no whole row");
-  return c;
+  return *last;
 }
 
 Curve mean_hull_profile(const fs::path &csv, double t0, double t1) {
@@ -179,7 +171,7 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
     fs::path dir;
     std::string name;
     double dx = 0;
-    RunCost cost;
+    sph::RunLogRow cost;
     Curve profile, wg1;
   };
   std::vector<Run> rs;
@@ -225,7 +217,7 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
         ";profile_max_at_x_over_lpp=" + fmt(r.profile.x[std::size_t(top - r.profile.y.begin())]) +
         ";profile_points=" + std::to_string(n) + ";wg1_points=" + std::to_string(wn);
     auto row = [&](const char *name, double e) {
-      rows.push_back({ref.name, r.name, lpp / r.dx, r.dx, r.cost.particles, r.cost.steps,
+      rows.push_back({ref.name, r.name, lpp / r.dx, r.dx, r.cost.particles, r.cost.step,
                       r.cost.wall_s, name, e, figures});
     };
     row("hull_profile_rms", n ? std::sqrt(sq / n) : nan);

@@ -19,6 +19,16 @@
 
 namespace sph {
 
+std::optional<RunLogRow> parse_run_log_row(const std::string &line) {
+  long long k = 0, step = 0, n = 0;
+  int threads = 0;
+  double t = 0, wall = 0, cpu = 0;
+  if (std::sscanf(line.c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &threads, &wall,
+                  &cpu) != 7)
+    return std::nullopt;
+  return RunLogRow{k, t, step, std::size_t(n), threads, wall, cpu};
+}
+
 std::string snapshot_name(std::int64_t k) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "snap_%06lld.h5", static_cast<long long>(k));
@@ -200,27 +210,21 @@ private:
 /// snapshot of a killed run is lost and not counted.
 class RunLog {
 public:
-  RunLog(const fs::path &file, double t_resume, bool resume) : file_(file) {
-    const std::string header = "snapshot,time,step,particles,threads,wall_s,cpu_s";
+  RunLog(const fs::path &file, double t_resume, bool resume) {
     std::string kept;
     if (resume && fs::exists(file)) {
       std::ifstream in(file);
       std::string line;
-      std::getline(in, line); // the header
       while (std::getline(in, line)) {
-        long long k = 0, step = 0, n = 0;
-        int threads = 0;
-        double t = 0, wall = 0, cpu = 0;
-        if (std::sscanf(line.c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &threads,
-                        &wall, &cpu) != 7 ||
-            t > t_resume * (1 + 1e-12) + 1e-12)
+        const auto row = parse_run_log_row(line);
+        if (!row || row->time > t_resume * (1 + 1e-12) + 1e-12)
           continue;
         kept += line + "\n";
-        wall0_ = wall;
-        cpu0_ = cpu;
+        wall0_ = row->wall_s;
+        cpu0_ = row->cpu_s;
       }
     }
-    out_ = rewrite_log(file, header, kept);
+    out_ = rewrite_log(file, run_log_header, kept);
   }
 
   /// `wall_s` and `cpu_s`: this invocation's, since the solver started.
@@ -232,7 +236,6 @@ public:
   }
 
 private:
-  fs::path file_;
   std::ofstream out_;
   double wall0_ = 0, cpu0_ = 0; // the series' times at the snapshot resumed from
 };

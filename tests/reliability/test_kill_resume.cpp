@@ -11,7 +11,6 @@
 #include <sys/inotify.h>
 
 #include <chrono>
-#include <cstdio>
 #include <cstdlib>
 #include <functional>
 #include <map>
@@ -282,26 +281,18 @@ TEST(KillResume, EveryReportedSnapshotIsWholeAndResumeIsBitwise) {
   EXPECT_EQ(log[0], "snapshot,time,step,particles,threads,wall_s,cpu_s");
   double wall_prev = 0, cpu_prev = 0;
   for (std::size_t i = 1; i < log.size(); ++i) {
-    long long k = -1, step = 0, n = 0, k_ref = -1, step_ref = 0, n_ref = 0;
-    int th = 0, th_ref = 0;
-    double t = 0, wall = -1, cpu = -1, t_ref = 0, wall_ref = 0, cpu_ref = 0;
-    ASSERT_EQ(std::sscanf(log[i].c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k, &t, &step, &n, &th,
-                          &wall, &cpu),
-              7)
-        << log[i];
-    ASSERT_EQ(std::sscanf(log_ref[i].c_str(), "%lld,%lf,%lld,%lld,%d,%lf,%lf", &k_ref, &t_ref,
-                          &step_ref, &n_ref, &th_ref, &wall_ref, &cpu_ref),
-              7)
-        << log_ref[i];
-    EXPECT_EQ(k, static_cast<long long>(i) - 1);
-    EXPECT_EQ(k, k_ref);
-    EXPECT_EQ(t, t_ref);
-    EXPECT_EQ(step, step_ref);
-    EXPECT_EQ(n, n_ref);
-    EXPECT_GE(wall, wall_prev) << log[i];
-    EXPECT_GE(cpu, cpu_prev) << log[i];
-    wall_prev = wall;
-    cpu_prev = cpu;
+    const auto row = sph::parse_run_log_row(log[i]), row_ref = sph::parse_run_log_row(log_ref[i]);
+    ASSERT_TRUE(row.has_value()) << log[i];
+    ASSERT_TRUE(row_ref.has_value()) << log_ref[i];
+    EXPECT_EQ(row->snapshot, static_cast<std::int64_t>(i) - 1);
+    EXPECT_EQ(row->snapshot, row_ref->snapshot);
+    EXPECT_EQ(row->time, row_ref->time);
+    EXPECT_EQ(row->step, row_ref->step);
+    EXPECT_EQ(row->particles, row_ref->particles);
+    EXPECT_GE(row->wall_s, wall_prev) << log[i];
+    EXPECT_GE(row->cpu_s, cpu_prev) << log[i];
+    wall_prev = row->wall_s;
+    cpu_prev = row->cpu_s;
   }
   for (const auto &e : fs::directory_iterator(run))
     EXPECT_FALSE(e.path().extension() == ".tmp") << "left behind: " << e.path();

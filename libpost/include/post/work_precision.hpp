@@ -11,18 +11,13 @@
 #include <string>
 #include <vector>
 
+#include "sph/run.hpp"
+
 namespace post {
 
-/// The last row of RUN/run_log.csv: what the series cost to reach its last snapshot.
-struct RunCost {
-  double time = 0;
-  std::int64_t steps = 0;
-  std::size_t particles = 0;
-  int threads = 0;
-  double wall_s = 0, cpu_s = 0;
-};
+/// The last whole row of RUN/run_log.csv: what the series cost to reach its last snapshot.
 /// Throws std::runtime_error naming the file when it is missing or has no whole row.
-RunCost read_run_cost(const std::filesystem::path &run_log_csv);
+sph::RunLogRow read_run_cost(const std::filesystem::path &run_log_csv);
 
 /// A profile or series as (abscissa, value) pairs, ascending in the abscissa.
 struct Curve {

@@ -5,6 +5,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
+#include <string>
 
 #include "sph/case.hpp"
 
@@ -39,6 +41,20 @@ struct RunResult {
 
 /// Runs the case (dispatching on its dimension).
 RunResult run_case(const Case &c, const RunOptions &opt);
+
+/// One row of DIR/run_log.csv, the series' cost log (one row per snapshot): the wall and CPU time
+/// the series had taken to reach that snapshot, summed over the invocations that made it.
+struct RunLogRow {
+  std::int64_t snapshot = 0;
+  double time = 0;
+  std::int64_t step = 0;
+  std::size_t particles = 0;
+  int threads = 0;
+  double wall_s = 0, cpu_s = 0;
+};
+inline constexpr const char *run_log_header = "snapshot,time,step,particles,threads,wall_s,cpu_s";
+/// A row of run_log.csv; nullopt for the header or a line that is not a whole row.
+std::optional<RunLogRow> parse_run_log_row(const std::string &line);
 
 /// Name of the k-th snapshot file.
 std::string snapshot_name(std::int64_t k);
