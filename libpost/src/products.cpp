@@ -18,6 +18,7 @@
 #include "post/vtk_io.hpp"
 #include "sph/probes.hpp"
 #include "sph/snapshot.hpp"
+#include "sph/solid_distance.hpp"
 
 namespace post {
 
@@ -102,6 +103,9 @@ struct Ctx {
   std::vector<fs::path> files; // relative to the post folder
   Timer timer;
   bool gnuplot_failed = false;
+  // The hull's signed distance (kcs-prep's DIR/hull_distance.h5), when the run has one: the hull
+  // wave profile is then read at a fixed distance from the hull's surface.
+  std::optional<sph::SolidDistance> hull_distance;
 
   fs::path out(const fs::path &rel) {
     fs::create_directories((stage / rel).parent_path());
@@ -478,11 +482,73 @@ template <int D> struct Series {
     }
   }
 
-  /// The free-surface elevation along the hull's +y side at the still-water level: per x_p
-  /// station (spacing dx), the outermost ghost particle of the hull within dx of the station and
-  /// of the water level
-  /// gives the hull side y_h (+ dx/2, the half spacing of the fill); the wall-corrected gauge
-  /// F / (1 - G) runs on the column dx/2 outside it.
+  /// The hull's +y side at tank (x, z): the root along y of the hull's signed distance
+  /// (trilinear), searched outward from the centreplane. NaN where the centreplane point lies
+  /// outside the hull (above it, or beyond its ends).
+  static double side_y(const sph::SolidDistance &sd, double xt, double y_c, double z) {
+    const double step = 0.25 * sd.spacing;
+    std::array<double, 3> q{xt, y_c, z};
+    double v0, v1;
+    if (!sd.value(q, v0) || v0 >= 0)
+      return nan;
+    for (double y = y_c + step;; y += step) {
+      q[1] = y;
+      if (!sd.value(q, v1))
+        v1 = std::max(v0, 0.0) + step; // beyond the lattice: outside the hull
+      if (v1 >= 0)
+        return y - step * v1 / (v1 - v0);
+      v0 = v1;
+    }
+  }
+
+  /// Where the free surface meets the hull at tank x, from the hull's signed distance: points
+  /// dx outside the side at each height (along y), dx/8 apart from 2h above the fluid
+  /// downwards, so that they follow a flared side (a vertical column there runs into the hull
+  /// above the water line and reads where it leaves it); the highest where F / (1 - G) >= 1/2,
+  /// refined linearly.
+  /// Returns {y of that point - y_c, z}, or NaNs where the side is dry or absent.
+  std::array<double, 2> hull_contact(const SnapshotField<D> &f, const sph::SolidDistance &sd,
+                                     double xt) const {
+    const Frame &fr = x.frame;
+    const double dx = f.dx(), dz = dx / 8, threshold = sph::gauge_threshold;
+    const double z_max = f.fluid_hi()[D - 1] + 2.0 * f.h(), z_min = f.all_lo()[D - 1];
+    double above = 0, y_above = nan;
+    bool above_valid = false;
+    for (double z = z_max; z >= z_min; z -= dz) {
+      const double ys = side_y(sd, xt, fr.y_c, z);
+      if (std::isnan(ys)) {
+        above_valid = false;
+        continue;
+      }
+      typename SnapshotField<D>::Point q{};
+      q[0] = xt;
+      q[1] = ys + dx;
+      q[D - 1] = z;
+      const double g = f.solid_indicator(q);
+      if (g >= 0.5) {
+        above_valid = false;
+        continue;
+      }
+      const double phi = f.indicator(q) / (1.0 - g);
+      if (phi >= threshold) {
+        if (!above_valid)
+          return {q[1] - fr.y_c, z};
+        const double a = (phi - threshold) / (phi - above);
+        return {q[1] + a * (y_above - q[1]) - fr.y_c, z + dz * a};
+      }
+      above = phi;
+      y_above = q[1];
+      above_valid = true;
+    }
+    return {nan, nan};
+  }
+
+  /// The free-surface elevation along the hull's +y side, per x_p station (spacing dx). With
+  /// the hull's signed distance beside the snapshots (kcs-prep's hull_distance.h5): where the
+  /// free surface meets the hull (hull_contact), read dx outside the side. Without it: the
+  /// wall-corrected gauge F / (1 - G) on the vertical column dx outside the outermost ghost
+  /// particle of the hull within dx of the station and of the water level (along a flared side
+  /// a staircase of steps dx, whose columns run into the hull above the water line).
   void hull_profile(const SnapshotField<D> &f, double t, bool last) {
     const Frame &fr = x.frame;
     const double dx = f.dx();
@@ -492,28 +558,38 @@ template <int D> struct Series {
       throw PostError(x.c.file.string() +
                       ": post.hull_profile needs lpp > 0 or hull_x_max > hull_x_min");
     const int ns = int(std::floor((x1 - x0) / dx + 1e-9)) + 1;
-    std::vector<double> yh(ns, -std::numeric_limits<double>::max());
-    const auto &ps = f.particles();
-    for (std::size_t i = 0; i < ps.size(); ++i) {
-      if (ps.kind[i] != std::uint8_t(sph::Kind::ghost))
-        continue;
-      if (x.p.hull_body >= 0 && ps.body[i] != x.p.hull_body)
-        continue;
-      if (std::abs(ps.pos[2][i] - fr.z_w) > dx)
-        continue;
-      // The ghost counts for the stations within dx of it.
-      const double u = (fr.xp(ps.pos[0][i]) - x0) / dx;
-      for (long st = long(std::floor(u)); st <= long(std::floor(u)) + 1; ++st)
-        if (st >= 0 && st < ns && std::abs(u - double(st)) <= 1.0)
-          yh[st] = std::max(yh[st], double(ps.pos[1][i]) - fr.y_c);
-    }
-    std::vector<double> z(ns, nan);
+    std::vector<double> yp(ns, nan), z(ns, nan); // the reading's y_p and z_p
+    if (x.hull_distance) {
 #pragma omp parallel for schedule(dynamic, 4)
-    for (int st = 0; st < ns; ++st) {
-      if (yh[st] < -1e300)
-        continue;
-      const std::array<double, 2> hz{fr.xt(x0 + st * dx), fr.y_c + yh[st] + dx};
-      z[st] = f.wall_gauge(hz) - fr.z_w;
+      for (int st = 0; st < ns; ++st) {
+        const auto [y, zc] = hull_contact(f, *x.hull_distance, fr.xt(x0 + st * dx));
+        yp[st] = y;
+        z[st] = zc - fr.z_w;
+      }
+    } else {
+      std::vector<double> yh(ns, -std::numeric_limits<double>::max()); // outermost ghost - y_c
+      const auto &ps = f.particles();
+      for (std::size_t i = 0; i < ps.size(); ++i) {
+        if (ps.kind[i] != std::uint8_t(sph::Kind::ghost))
+          continue;
+        if (x.p.hull_body >= 0 && ps.body[i] != x.p.hull_body)
+          continue;
+        if (std::abs(ps.pos[2][i] - fr.z_w) > dx)
+          continue;
+        // The ghost counts for the stations within dx of it.
+        const double u = (fr.xp(ps.pos[0][i]) - x0) / dx;
+        for (long st = long(std::floor(u)); st <= long(std::floor(u)) + 1; ++st)
+          if (st >= 0 && st < ns && std::abs(u - double(st)) <= 1.0)
+            yh[st] = std::max(yh[st], double(ps.pos[1][i]) - fr.y_c);
+      }
+#pragma omp parallel for schedule(dynamic, 4)
+      for (int st = 0; st < ns; ++st) {
+        if (yh[st] < -1e300)
+          continue;
+        yp[st] = yh[st] + dx;
+        const std::array<double, 2> hz{fr.xt(x0 + st * dx), fr.y_c + yp[st]};
+        z[st] = f.wall_gauge(hz) - fr.z_w;
+      }
     }
     if (last)
       last_hull.clear();
@@ -521,7 +597,7 @@ template <int D> struct Series {
       if (std::isnan(z[st]))
         continue;
       const double xp = x0 + st * dx;
-      hull_csv << t << "," << xp << "," << xp * nd(fr) << "," << yh[st] + dx << "," << z[st] << ","
+      hull_csv << t << "," << xp << "," << xp * nd(fr) << "," << yp[st] << "," << z[st] << ","
                << z[st] * nd(fr) << "\n";
       if (last)
         last_hull.push_back({xp, z[st]});
@@ -553,8 +629,14 @@ template <int D> struct Series {
         {
           std::ofstream o(x.out("hull_wave_profile.csv"));
           o.precision(8);
-          o << csv_header(fr, "wave profile along the hull (+y side): wall-corrected Eq. 7 gauge "
-                              "dx/2 outside the hull's ghost particles at the water level")
+          o << csv_header(fr,
+                          std::string("wave profile along the hull (+y side): ") +
+                              (x.hull_distance
+                                   ? "where the free surface meets the hull, read dx outside its "
+                                     "side at each height (the hull's signed distance, "
+                                     "hull_distance.h5); y_p: the reading point's"
+                                   : "wall-corrected Eq. 7 gauge dx outside the outermost ghost "
+                                     "particle of the hull at the water level"))
             << "time,x_p,x_over_lpp,y_p,z_p,z_over_lpp\n"
             << hull_csv.str();
         }
@@ -829,7 +911,14 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     throw PostError(c.file.string() +
                     ": mean_map, slices and hull_profile are made for 3D scenes only");
 
-  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false};
+  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false, {}};
+  if (what.hull_profile && fs::exists(run_dir / "hull_distance.h5")) {
+    x.hull_distance = sph::read_solid_distance(run_dir / "hull_distance.h5");
+    if (p.hull_body >= 0 && x.hull_distance->body != p.hull_body)
+      throw PostError((run_dir / "hull_distance.h5").string() + ": the signed distance of body " +
+                      std::to_string(x.hull_distance->body) + ", but " + c.file.string() +
+                      " has post.hull_body = " + std::to_string(p.hull_body));
+  }
   x.frame.dim = c.dimension;
   x.frame.x_fp = p.x_fp;
   x.frame.sx = p.x_direction;

@@ -19,6 +19,7 @@
 #include "post/vtk_io.hpp"
 #include "sph/case.hpp"
 #include "sph/snapshot.hpp"
+#include "sph/solid_distance.hpp"
 
 namespace {
 
@@ -372,6 +373,79 @@ TEST_F(PostTest, HullProfileAtAWall) {
     EXPECT_NEAR(std::stod(rows[r][5]), std::stod(rows[r][4]) / 0.8, 1e-6);
   }
   std::printf("hull profile: largest |z - eta| = %.3g dx\n", worst / dx);
+}
+
+TEST_F(PostTest, HullProfileFollowsAFlaredSide) {
+  // A side slanting in plan and flared, y_s(x, z) = 0.06 + 0.1 (x - 0.2) + 0.5 z (it leans out
+  // by 0.5 m per metre of height, more than the KCS bow): ghosts fill the lattice sites behind it,
+  // fluid those in front up to eta. With the hull's signed distance beside the snapshots
+  // (kcs-prep's hull_distance.h5) the profile must find eta where the surface meets the side,
+  // read dx outside it at each height, within dx/4 (at a flare of 1, 45 degrees, the overhang
+  // biases the troughs up to 0.42 dx).
+  constexpr double flare = 0.5;
+  auto ys = [](double x, double z) { return 0.06 + 0.1 * (x - 0.2) + flare * z; };
+  sph::ParticleStore<3> ps;
+  const Real rho = 1000, m = Real(rho * dx * dx * dx);
+  for (int i = 0; i < int(std::lround(Lx / dx)); ++i)
+    for (int j = -20; j < int(std::lround(Ly / dx)); ++j) {
+      const double x = (i + 0.5) * dx, y = (j + 0.5) * dx;
+      for (double z = eta(x) - 0.5 * dx; z > -H; z -= dx)
+        if (y >= ys(x, z))
+          ps.add({Real(x), Real(y), Real(z)}, sph::Kind::fluid, rho, 0, m, 0);
+      for (double z = -H + 0.5 * dx; z < 0.1; z += dx)
+        if (y < ys(x, z) && y > ys(x, z) - 5 * dx)
+          ps.add({Real(x), Real(y), Real(z)}, sph::Kind::ghost, rho, 0, m, 1);
+    }
+  write<3>(0, 0.0, ps);
+  sph::SolidDistance sd;
+  sd.origin = {0.0, -0.3, -0.2};
+  sd.spacing = dx;
+  sd.n = {41, 31, 16};
+  sd.body = 1;
+  sd.exact_within = 1;
+  const double norm = std::sqrt(1 + 0.01 + flare * flare);
+  for (std::int64_t k = 0; k < sd.n[2]; ++k)
+    for (std::int64_t j = 0; j < sd.n[1]; ++j)
+      for (std::int64_t i = 0; i < sd.n[0]; ++i) {
+        const double x = sd.origin[0] + double(i) * dx, y = sd.origin[1] + double(j) * dx,
+                     z = sd.origin[2] + double(k) * dx;
+        sd.phi.push_back(float((y - ys(x, z)) / norm));
+      }
+  sph::write_solid_distance(dir_ / "run" / "hull_distance.h5", sd);
+  const std::string spec = "hull_profile = true\nlpp = 0.8\nhull_x_min = 0.2\nhull_x_max = 0.6\n";
+  run(make_case(3, spec + "hull_body = 1\n"), "hull_profile");
+  const auto rows = csv(dir_ / "post/hull_wave_profile.csv");
+  ASSERT_EQ(rows[0][3], "y_p");
+  ASSERT_EQ(rows.size(), 1u + 21u);
+  double worst = 0;
+  for (std::size_t r = 1; r < rows.size(); ++r) {
+    const double x = std::stod(rows[r][1]), z = std::stod(rows[r][4]);
+    EXPECT_NEAR(z, eta(x), dx / 4) << "at x = " << x;
+    // The reading point: dx outside the side at the height found.
+    EXPECT_NEAR(std::stod(rows[r][3]), ys(x, z) + dx, 0.02 * dx) << "at x = " << x;
+    worst = std::max(worst, std::abs(z - eta(x)));
+  }
+  std::printf("hull profile along a flared side: largest |z - eta| = %.3g dx\n", worst / dx);
+  // Without the signed distance: the vertical column dx outside the ghosts' staircase at the
+  // water line, printed for comparison (a wave that does not change along y is its best case;
+  // at the KCS bow the two differ by up to 0.035 Lpp, see the README).
+  fs::remove(dir_ / "run" / "hull_distance.h5");
+  run(make_case(3, spec + "hull_body = 1\n"), "hull_profile");
+  const auto ghost_rows = csv(dir_ / "post/hull_wave_profile.csv");
+  double worst_ghost = 0;
+  for (std::size_t r = 1; r < ghost_rows.size(); ++r)
+    worst_ghost = std::max(
+        worst_ghost, std::abs(std::stod(ghost_rows[r][4]) - eta(std::stod(ghost_rows[r][1]))));
+  std::printf("... from the ghosts' staircase at the water line: %.3g dx\n", worst_ghost / dx);
+  // The distance of another body than post.hull_body is an error naming the file.
+  sph::write_solid_distance(dir_ / "run" / "hull_distance.h5", sd);
+  try {
+    run(make_case(3, spec + "hull_body = 2\n"), "hull_profile");
+    FAIL() << "no error for the signed distance of another body";
+  } catch (const post::PostError &e) {
+    EXPECT_NE(std::string(e.what()).find("hull_distance.h5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("hull_body = 2"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(PostTest, SymmetryPlaneGetsMirrorImages) {
