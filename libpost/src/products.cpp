@@ -912,10 +912,15 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
                     ": mean_map, slices and hull_profile are made for 3D scenes only");
 
   Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false, {}};
-  if (what.hull_profile && fs::exists(run_dir / "hull_distance.h5")) {
-    x.hull_distance = sph::read_solid_distance(run_dir / "hull_distance.h5");
+  // kcs-prep writes the hull's signed distance beside the snapshots, or one folder up from
+  // the post folder when the snapshots lie elsewhere (sph-post --run).
+  fs::path distance_file = run_dir / "hull_distance.h5";
+  if (!fs::exists(distance_file))
+    distance_file = post_dir.parent_path() / "hull_distance.h5";
+  if (what.hull_profile && fs::exists(distance_file)) {
+    x.hull_distance = sph::read_solid_distance(distance_file);
     if (p.hull_body >= 0 && x.hull_distance->body != p.hull_body)
-      throw PostError((run_dir / "hull_distance.h5").string() + ": the signed distance of body " +
+      throw PostError(distance_file.string() + ": the signed distance of body " +
                       std::to_string(x.hull_distance->body) + ", but " + c.file.string() +
                       " has post.hull_body = " + std::to_string(p.hull_body));
   }

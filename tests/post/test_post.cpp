@@ -446,6 +446,17 @@ TEST_F(PostTest, HullProfileFollowsAFlaredSide) {
     EXPECT_NE(std::string(e.what()).find("hull_distance.h5"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("hull_body = 2"), std::string::npos) << e.what();
   }
+  // A truncated distance file is an error naming it, and the products already there stay.
+  const auto before = fs::file_size(dir_ / "post/hull_wave_profile.csv");
+  fs::resize_file(dir_ / "run" / "hull_distance.h5",
+                  fs::file_size(dir_ / "run" / "hull_distance.h5") / 2);
+  try {
+    run(make_case(3, spec + "hull_body = 1\n"), "hull_profile");
+    FAIL() << "no error for a truncated signed distance";
+  } catch (const std::exception &e) {
+    EXPECT_NE(std::string(e.what()).find("hull_distance.h5"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(fs::file_size(dir_ / "post/hull_wave_profile.csv"), before);
 }
 
 TEST_F(PostTest, SymmetryPlaneGetsMirrorImages) {
