@@ -400,7 +400,7 @@ template <int D> void Solver<D>::check_finite() const {
 // numerics.blowup_density or a speed above numerics.blowup_speed c0 in a fluid-like particle. The
 // store goes back to the step's start (the last good state, kept by both integrators) and the
 // error names the first offending particle in store order.
-template <int D> void Solver<D>::check_step(double dt) {
+template <int D> void Solver<D>::check_step(double t_start) {
   const std::size_t n = ps_.size();
   const double vmax = case_.blowup_speed * phy_.c0, dev = case_.blowup_density;
   const Real v2max = Real(vmax * vmax), rlo = Real(phy_.rho0 * (1 - dev)),
@@ -444,7 +444,7 @@ template <int D> void Solver<D>::check_step(double dt) {
     }
     ps_.rho[k] = ps_.rho0[k];
   }
-  t_ -= dt;
+  t_ = t_start; // not t_ - dt: (t + dt) - dt need not give t back
   --step_;
   throw BlowUpError(os.str());
 }
@@ -454,6 +454,7 @@ template <int D> double Solver<D>::advance(double dt_max) {
   evaluate(true, t_);
   check_finite();
   double dt = std::min(stable_dt(), dt_max);
+  const double t_start = t_;
   if (integrator_ == Integrator::rk4)
     step_rk4(dt);
   else
@@ -477,7 +478,7 @@ template <int D> double Solver<D>::advance(double dt_max) {
   }
   if (feat_.wall_guard)
     guard_walls();
-  check_step(dt);
+  check_step(t_start);
   if (ob_ && ob_->apply(ps_, t_))
     ps_.set_layout(ps_.layout()); // particles came or went: resize the work fields
   if (feat_.splash_removal)

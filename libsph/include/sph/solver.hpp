@@ -111,7 +111,7 @@ private:
   void remove_splashes();
   void guard_walls();
   void guard_hull();
-  void check_step(double dt);
+  void check_step(double t_start); // t_start: the time before the step
   std::string blowup_at(std::size_t i) const;
 
   Case case_;
