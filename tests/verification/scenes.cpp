@@ -517,12 +517,20 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
     T.push_back(t[k] * std::sqrt(g / H));
     P.push_back(p[k] / (rho * g * H));
   }
-  // Signal in the paper's units, for the plot.
+  // Signals in the paper's units, for the plot: P1 (0.16 m), then lower down the wall.
   {
+    const char *lower[] = {"p_y100mm", "p_y60mm", "p_y30mm", "p_y6mm"};
+    std::vector<std::vector<double>> q;
+    for (const char *name : lower)
+      q.push_back(column(mon, name));
     std::ofstream out(r.dir / "P1.csv");
-    out << "T,p_over_rho_g_H\n";
-    for (std::size_t k = 0; k < T.size(); ++k)
-      out << T[k] << "," << P[k] << "\n";
+    out << "T,p_over_rho_g_H,y100mm,y60mm,y30mm,y6mm\n";
+    for (std::size_t k = 0; k < T.size(); ++k) {
+      out << T[k] << "," << P[k];
+      for (const auto &c : q)
+        out << "," << c[k] / (rho * g * H);
+      out << "\n";
+    }
   }
   const auto ref =
       read_csv(data_dir() / "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
@@ -545,8 +553,31 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
       l1 += std::abs(interp(T, P, Tr[k]) - Pr[k]);
       ++cnt;
     }
-  res.errors = {{"plateau_rel", std::abs(sim - exp) / exp}, {"p1_mean_abs_over_rho_g_H", l1 / cnt}};
-  res.figures = {{"plateau_sim", sim}, {"plateau_exp", exp}};
+  // The pressure up the wall against a converged numerical solution: De Courcy et al. (2024,
+  // CMAME 420, 116700), delta-SPH at H/dx = 400, sensors at 6, 30, 60 and 160 mm on this wall.
+  // Their plateau means over 2.7 <= T <= 3.1, taken from their curves as digitised in
+  // TrixiParticles' validation folder (decourcy_pressure_sensor_P1..P4.csv), in rho g H:
+  // P1 itself (0.16 m) is their fourth sensor: 0.120 there.
+  struct WallPoint {
+    const char *probe;
+    double reference;
+  };
+  const WallPoint wall[] = {{"p_y6mm", 1.488}, {"p_y30mm", 1.359}, {"p_y60mm", 1.106}};
+  double wall_rel = 0;
+  for (const auto &w : wall) {
+    auto pw = column(mon, w.probe);
+    for (auto &x : pw)
+      x /= rho * g * H;
+    const double m = mean_over(T, pw, 2.7, 3.1);
+    res.figures.push_back({std::string("plateau_") + (w.probe + 2), m});
+    wall_rel = std::max(wall_rel, std::abs(m - w.reference) / w.reference);
+  }
+  const double top_abs = std::abs(sim - 0.120); // small at 0.16 m: the difference in rho g H
+  res.errors = {{"wall_6_to_60mm_vs_delta_sph_max_rel", wall_rel},
+                {"wall_160mm_vs_delta_sph_abs", top_abs},
+                {"plateau_rel", std::abs(sim - exp) / exp},
+                {"p1_mean_abs_over_rho_g_H", l1 / cnt}};
+  res.figures.insert(res.figures.begin(), {{"plateau_sim", sim}, {"plateau_exp", exp}});
   return res;
 }
 

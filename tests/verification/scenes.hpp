@@ -38,7 +38,8 @@ std::filesystem::path data_dir();
 Result still_water(int dim, int n, const Variant &v, const std::filesystem::path &work);
 /// 2. Martin & Moyce dam break, a/dx = n: mean relative error of the surge front.
 Result dam_break_martin_moyce(int n, const Variant &v, const std::filesystem::path &work);
-/// 3. Buchner dam break, H/dx = n: P1 first-impact plateau error.
+/// 3. Buchner dam break, H/dx = n: the first-impact plateau up the wall against De Courcy et
+/// al.'s delta-SPH (6 to 60 mm, relative; 0.16 m, absolute), then at P1 against the experiment.
 Result dam_break_buchner(int n, const Variant &v, const std::filesystem::path &work);
 /// 4. Standing wave, d/dx = n: period error against linear theory and the damping rate.
 Result standing_wave(int n, const Variant &v, const std::filesystem::path &work);

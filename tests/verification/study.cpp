@@ -57,10 +57,14 @@ static void plot_buchner(const fs::path &dir, const fs::path &run_dir, const fs:
   g << "set datafile separator ','\nset terminal pngcairo size 900,500 noenhanced\n"
     << "set output '" << (dir / "P1_pressure.png").string() << "'\n"
     << "set xlabel 't sqrt(g/H)'\nset ylabel 'p / (rho g H)'\nset grid\nset xrange [0:4.2]\n"
-    << "set title 'Buchner dam break, sensor P1 (y = 0.16 m)'\n"
-    << "plot '" << ref.string() << "' using 1:2 every ::1 with points pt 7 title 'experiment',"
-    << " '" << (run_dir / "P1.csv").string()
-    << "' using 1:2 every ::1 with lines lw 2 title 'SPH'\n";
+    << "set title 'Buchner dam break, right wall: experiment at P1 (y = 0.16 m), SPH at 5 "
+       "heights'\n"
+    << "set key top left\n";
+  const std::string sim = ", '" + (run_dir / "P1.csv").string() + "' every ::1 using ";
+  g << "plot '" << ref.string() << "' using 1:2 every ::1 with points pt 7 title 'experiment P1'"
+    << sim << "1:2 with lines lw 3 title 'SPH 0.16 m'" << sim << "1:3 with lines title 'SPH 0.10 m'"
+    << sim << "1:4 with lines title 'SPH 0.06 m'" << sim << "1:5 with lines title 'SPH 0.03 m'"
+    << sim << "1:6 with lines title 'SPH 0.006 m'\n";
   g.close();
   if (std::system(("gnuplot '" + gp.string() + "' 2>/dev/null").c_str()) != 0)
     std::fprintf(stderr, "gnuplot failed for the P1 plot\n");

@@ -53,14 +53,26 @@ TEST(Verification, DamBreakMartinMoyce) {
   EXPECT_LE(r.errors[0].second, 0.15);
 }
 
-// Disabled: at H/dx = 100 the wall pressure at P1 stays far below the measurement (the
-// simulated plateau is about 0.1 rho g H against 0.66: the impact pressure is concentrated in
-// the lowest 0.1 m while the run-up jet above it is thin and near zero pressure); the cause is
-// not found yet, see issue 2's note. Run it with --gtest_also_run_disabled_tests.
+// The pressure up the right wall in the first impact plateau (mean over 2.7 <= t sqrt(g/H) <=
+// 3.1) against De Courcy et al.'s (2024) delta-SPH at H/dx = 400. Measured at H/dx = 50:
+// 1.572 / 1.384 / 1.145 at 6 / 30 / 60 mm against 1.488 / 1.359 / 1.106 (at most 5.6 % off),
+// 0.106 against 0.120 at 0.16 m; at H/dx = 100: 1.1 / 2.2 / 0.6 % off and 0.114.
+TEST(Verification, DamBreakBuchnerWallPressure) {
+  const auto r = verify::dam_break_buchner(50, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.10); // 6, 30 and 60 mm within 10 %
+  EXPECT_LE(r.errors[1].second, 0.05); // 0.16 m within 0.05 rho g H
+}
+
+// Disabled: the experiment's P1 (issue 2's bound: the plateau within 10 % at H/dx = 100). At
+// 0.16 m this solver reads 0.114 rho g H, the delta-SPH reference above 0.120, the
+// measurement 0.651: the measured series matches the simulated wall pressure about 0.1 m up
+// the wall (0.613 there), not at 0.16 m. See tests/verification/RESULTS.md. Run it with
+// --gtest_also_run_disabled_tests.
 TEST(Verification, DISABLED_DamBreakBuchnerP1) {
   const auto r = verify::dam_break_buchner(100, {sph::Integrator::rk4, 2.0}, work());
   print(r);
-  EXPECT_LE(r.errors[0].second, 0.10); // first impact plateau within 10 % at H/dx = 100
+  EXPECT_LE(r.errors[2].second, 0.10); // first impact plateau within 10 % at H/dx = 100
 }
 
 TEST(Verification, StandingWavePeriod) {
