@@ -573,8 +573,21 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
     wall_rel = std::max(wall_rel, std::abs(m - w.reference) / w.reference);
   }
   const double top_abs = std::abs(sim - 0.120); // small at 0.16 m: the difference in rho g H
+  // When the surge front reaches the wall: the first time the 30 mm sensor reads 0.5 rho g H
+  // (De Courcy et al.: t sqrt(g/H) = 2.414). It measures the dam-break front's speed over the
+  // 2.02 m run, against a converged solution rather than an experiment.
+  double arrival = -1;
+  {
+    const auto p30 = column(mon, "p_y30mm");
+    for (std::size_t k = 0; k < T.size() && arrival < 0; ++k)
+      if (p30[k] >= 0.5 * rho * g * H)
+        arrival = T[k];
+  }
+  const double arrival_rel = arrival < 0 ? 1.0 : std::abs(arrival - 2.414) / 2.414;
+  res.figures.push_back({"front_arrival_t_sqrt_g_over_H", arrival});
   res.errors = {{"wall_6_to_60mm_vs_delta_sph_max_rel", wall_rel},
                 {"wall_160mm_vs_delta_sph_abs", top_abs},
+                {"front_arrival_vs_delta_sph_rel", arrival_rel},
                 {"plateau_rel", std::abs(sim - exp) / exp},
                 {"p1_mean_abs_over_rho_g_H", l1 / cnt}};
   res.figures.insert(res.figures.begin(), {{"plateau_sim", sim}, {"plateau_exp", exp}});

@@ -56,12 +56,15 @@ TEST(Verification, DamBreakMartinMoyce) {
 // The pressure up the right wall in the first impact plateau (mean over 2.7 <= t sqrt(g/H) <=
 // 3.1) against De Courcy et al.'s (2024) delta-SPH at H/dx = 400. Measured at H/dx = 50:
 // 1.572 / 1.384 / 1.145 at 6 / 30 / 60 mm against 1.488 / 1.359 / 1.106 (at most 5.6 % off),
-// 0.106 against 0.120 at 0.16 m; at H/dx = 100: 1.1 / 2.2 / 0.6 % off and 0.114.
+// 0.106 against 0.120 at 0.16 m; at H/dx = 100: 1.1 / 2.2 / 0.6 % off and 0.114. The front
+// reaches the wall (0.5 rho g H at 30 mm) at t sqrt(g/H) = 2.410 (H/dx 50) and 2.402 (100),
+// theirs at 2.414.
 TEST(Verification, DamBreakBuchnerWallPressure) {
   const auto r = verify::dam_break_buchner(50, {sph::Integrator::rk4, 2.0}, work());
   print(r);
   EXPECT_LE(r.errors[0].second, 0.10); // 6, 30 and 60 mm within 10 %
   EXPECT_LE(r.errors[1].second, 0.05); // 0.16 m within 0.05 rho g H
+  EXPECT_LE(r.errors[2].second, 0.02); // the front reaches the wall within 2 % of their time
 }
 
 // Disabled: the experiment's P1 (issue 2's bound: the plateau within 10 % at H/dx = 100). At
@@ -72,7 +75,7 @@ TEST(Verification, DamBreakBuchnerWallPressure) {
 TEST(Verification, DISABLED_DamBreakBuchnerP1) {
   const auto r = verify::dam_break_buchner(100, {sph::Integrator::rk4, 2.0}, work());
   print(r);
-  EXPECT_LE(r.errors[2].second, 0.10); // first impact plateau within 10 % at H/dx = 100
+  EXPECT_LE(r.errors[3].second, 0.10); // first impact plateau within 10 % at H/dx = 100
 }
 
 TEST(Verification, StandingWavePeriod) {
