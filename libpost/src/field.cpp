@@ -192,29 +192,15 @@ template <int D> double SnapshotField<D>::gauge(const std::array<double, D - 1> 
 
 template <int D>
 double SnapshotField<D>::wall_gauge(const std::array<double, D - 1> &horizontal) const {
-  if (!has_fluid())
-    return nan;
-  const double dz = meta_.dx / 8, threshold = sph::gauge_threshold;
-  const double z_max = fluid_hi_[D - 1] + 2.0 * meta_.h, z_min = all_lo_[D - 1];
-  Point x;
-  for (int d = 0; d < D - 1; ++d)
-    x[d] = horizontal[d];
-  double above = 0;
-  bool above_valid = false;
-  for (double z = z_max; z >= z_min; z -= dz) {
-    x[D - 1] = z;
-    const double g = solid_indicator(x);
-    if (g >= 0.5) { // inside the solid: no free surface here
-      above_valid = false;
-      continue;
-    }
-    const double phi = indicator(x) / (1.0 - g);
-    if (phi >= threshold)
-      return above_valid ? z + dz * (phi - threshold) / (phi - above) : z;
-    above = phi;
-    above_valid = true;
-  }
-  return nan;
+  Point hit;
+  const bool wet = surface_on_path(
+      [&](double, Point &p) {
+        for (int d = 0; d < D - 1; ++d)
+          p[d] = horizontal[d];
+        return true;
+      },
+      hit);
+  return wet ? hit[D - 1] : nan;
 }
 
 template <int D> void SnapshotField<D>::indicator_grid(Grid &g) const {

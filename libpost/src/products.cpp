@@ -501,46 +501,29 @@ template <int D> struct Series {
     }
   }
 
-  /// Where the free surface meets the hull at tank x, from the hull's signed distance: points
-  /// dx outside the side at each height (along y), dx/8 apart from 2h above the fluid
-  /// downwards, so that they follow a flared side (a vertical column there runs into the hull
-  /// above the water line and reads where it leaves it); the highest where F / (1 - G) >= 1/2,
-  /// refined linearly.
+  /// Where the free surface meets the hull at tank x, from the hull's signed distance: the
+  /// wall-corrected scan (SnapshotField::surface_on_path) on points dx outside the side at each
+  /// height, so that it follows a flared side (a vertical column there runs into the hull above
+  /// the water line and reads where it leaves it).
   /// Returns {y of that point - y_c, z}, or NaNs where the side is dry or absent.
   std::array<double, 2> hull_contact(const SnapshotField<D> &f, const sph::SolidDistance &sd,
                                      double xt) const {
     const Frame &fr = x.frame;
-    const double dx = f.dx(), dz = dx / 8, threshold = sph::gauge_threshold;
-    const double z_max = f.fluid_hi()[D - 1] + 2.0 * f.h(), z_min = f.all_lo()[D - 1];
-    double above = 0, y_above = nan;
-    bool above_valid = false;
-    for (double z = z_max; z >= z_min; z -= dz) {
-      const double ys = side_y(sd, xt, fr.y_c, z);
-      if (std::isnan(ys)) {
-        above_valid = false;
-        continue;
-      }
-      typename SnapshotField<D>::Point q{};
-      q[0] = xt;
-      q[1] = ys + dx;
-      q[D - 1] = z;
-      const double g = f.solid_indicator(q);
-      if (g >= 0.5) {
-        above_valid = false;
-        continue;
-      }
-      const double phi = f.indicator(q) / (1.0 - g);
-      if (phi >= threshold) {
-        if (!above_valid)
-          return {q[1] - fr.y_c, z};
-        const double a = (phi - threshold) / (phi - above);
-        return {q[1] + a * (y_above - q[1]) - fr.y_c, z + dz * a};
-      }
-      above = phi;
-      y_above = q[1];
-      above_valid = true;
-    }
-    return {nan, nan};
+    const double dx = f.dx();
+    typename SnapshotField<D>::Point hit;
+    const bool wet = f.surface_on_path(
+        [&](double z, typename SnapshotField<D>::Point &p) {
+          const double ys = side_y(sd, xt, fr.y_c, z);
+          if (std::isnan(ys))
+            return false;
+          p[0] = xt;
+          p[1] = ys + dx;
+          return true;
+        },
+        hit);
+    if (!wet)
+      return {nan, nan};
+    return {hit[1] - fr.y_c, hit[D - 1]};
   }
 
   /// The free-surface elevation along the hull's +y side, per x_p station (spacing dx). With

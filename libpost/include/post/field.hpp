@@ -18,6 +18,7 @@
 #include "sph/cell_grid.hpp"
 #include "sph/kernel.hpp"
 #include "sph/particles.hpp"
+#include "sph/probes.hpp"
 #include "sph/snapshot.hpp"
 
 namespace post {
@@ -76,6 +77,48 @@ public:
   /// ghosts), which is 1/2 at the free surface against a vertical wall and equals F away from
   /// solids. Points inside the solid (G >= 1/2) are skipped. NaN where the column is dry.
   double wall_gauge(const std::array<double, D - 1> &horizontal) const;
+
+  /// wall_gauge's scan on a path that may lean: `at(z, p)` sets the path's point p at height z
+  /// (heights dx/8 apart, from 2h above the fluid down to the lowest particle), or returns false
+  /// where the path has no point there. Returns false where the path is dry; else sets `hit` to
+  /// the highest point where F / (1 - G) >= 1/2, refined linearly towards the point above it
+  /// (Eq. 7). Points inside a solid (G >= 1/2) and missing points break the refinement.
+  template <class PathAt> bool surface_on_path(PathAt &&at, Point &hit) const {
+    if (!has_fluid())
+      return false;
+    const double dz = meta_.dx / 8, threshold = sph::gauge_threshold;
+    const double z_max = fluid_hi_[D - 1] + 2.0 * meta_.h, z_min = all_lo_[D - 1];
+    Point p{}, p_above{};
+    double above = 0;
+    bool above_valid = false;
+    for (double z = z_max; z >= z_min; z -= dz) {
+      if (!at(z, p)) {
+        above_valid = false;
+        continue;
+      }
+      p[D - 1] = z;
+      const double g = solid_indicator(p);
+      if (g >= 0.5) { // inside the solid: no free surface here
+        above_valid = false;
+        continue;
+      }
+      const double phi = indicator(p) / (1.0 - g);
+      if (phi >= threshold) {
+        hit = p;
+        if (above_valid) {
+          const double a = (phi - threshold) / (phi - above);
+          for (int d = 0; d < D - 1; ++d)
+            hit[d] += a * (p_above[d] - p[d]);
+          hit[D - 1] = z + dz * (phi - threshold) / (phi - above);
+        }
+        return true;
+      }
+      above = phi;
+      p_above = p;
+      above_valid = true;
+    }
+    return false;
+  }
 
   /// F on the nodes of `g` (n, origin and spacing set by the caller; v is filled). Nodes whose
   /// whole neighbourhood of cells is filled with fluid volume (>= 80 %) and holds no ghost are
