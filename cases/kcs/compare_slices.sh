@@ -32,6 +32,10 @@ set size ratio -1
 set autoscale xfix
 set autoscale yfix
 set palette rgb 33,13,10
+set xtics 0.05 format '%.2f'
+set ytics 0.05 format '%.2f'
+set xlabel 'y / Lpp'
+set ylabel 'z / Lpp'
 set multiplot layout 2,3 title 'velocity slice $q, snapshot $num: $la (top) and $lb (bottom)'
 do for [row=0:1] {
   do for [c=3:5] {
