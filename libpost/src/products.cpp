@@ -138,6 +138,16 @@ std::string axis_label(const Frame &f, const std::string &v) {
 double nd(const Frame &f) {
   return f.lpp > 0 ? 1.0 / f.lpp : 1.0;
 }
+/// A tick spacing of 1, 2 or 5 times a power of ten giving at most about `n` ticks over `range`.
+double tick_step(double range, int n) {
+  if (!(range > 0))
+    return 1.0;
+  const double raw = range / n, p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0})
+    if (m * p >= raw)
+      return m * p;
+  return 10.0 * p;
+}
 
 template <int D> struct Series {
   Ctx &x;
@@ -147,6 +157,7 @@ template <int D> struct Series {
   std::vector<std::vector<std::pair<double, std::string>>> pvd_slices;
   std::vector<std::vector<std::string>> slice_dat; // per slice, per snapshot: data file
   std::vector<std::string> slice_png_names;
+  std::array<double, 2> slice_extent{}; // the slices' width and height, in the plots' units
   std::vector<double> times;
   std::vector<std::vector<double>> gauge_z; // per snapshot, per gauge
   std::ostringstream summary, hull_csv;
@@ -430,6 +441,7 @@ template <int D> struct Series {
     const auto [j0, j1] = span(f.fluid_lo()[1], f.fluid_hi()[1], fr.y_c, s);
     const auto [k0, k1] = span(f.fluid_lo()[2], f.fluid_hi()[2] + 2 * f.h(), fr.z_w, s);
     const int ny = int(j1 - j0 + 1), nz = int(k1 - k0 + 1);
+    slice_extent = {(ny - 1) * s * nd(fr), (nz - 1) * s * nd(fr)};
     for (std::size_t q = 0; q < x.p.slice_x.size(); ++q) {
       const double xp = x.p.slice_x[q], xt = fr.xt(xp);
       Image im;
@@ -764,7 +776,8 @@ template <int D> struct Series {
       g << "set terminal pngcairo size 1500,450 noenhanced\nset size ratio -1\n"
         << "set autoscale xfix\nset autoscale yfix\n"
         << "set palette rgb 33,13,10\nset xlabel '" << axis_label(fr, "y") << "'\nset ylabel '"
-        << axis_label(fr, "z") << "'\n";
+        << axis_label(fr, "z") << "'\nset xtics " << tick_step(slice_extent[0], 4) << "\nset ytics "
+        << tick_step(slice_extent[1], 6) << "\n";
       std::vector<fs::path> pngs;
       for (std::size_t k = 0; k < slice_dat[q].size(); ++k) {
         const std::string &nt = slice_png_names[k];
