@@ -51,7 +51,10 @@ BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
   BodyForce<D> f{};
   const bool mirror = D == 3 && grid.has_symmetry_plane();
   const Real y0 = grid.symmetry_plane();
-  const bool surface = eq6 && !ps.surface.empty();
+  // Eq. 6 as the momentum equation applies it (continuity_momentum_pass): for every pair when
+  // the walls carry no tension, else for free-surface fluid particles only.
+  const bool clip_all = eq6 && !phy.wall_tension;
+  const bool surface = eq6 && !clip_all && phy.negative_pressure_treatment && !ps.surface.empty();
   const double visc_coef = phy.alpha * phy.c0 * phy.h * phy.rho0; // Eq. 5
   const double eta2 = 0.01 * phy.h * phy.h;
   for (std::size_t g = 0; g < ps.size(); ++g) {
@@ -83,7 +86,7 @@ BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
           if (!(r2 < kernel.support2))
             continue;
           double psum = double(ps.p[i]) + ps.p[g];
-          if (surface && ps.surface[i] && psum < 0)
+          if (psum < 0 && (clip_all || (surface && ps.surface[i])))
             psum = 0;                                                         // Eq. 6
           const double vv = vg * ps.mass[i] / ps.rho[i] * kernel.F(Real(r2)); // V_g V_i F
           for (int c = 0; c < D; ++c)

@@ -22,6 +22,7 @@
 #include "geom/box_scene.hpp"
 #include "sph/case.hpp"
 #include "sph/delta_sph.hpp"
+#include "sph/probes.hpp"
 #include "sph/run.hpp"
 #include "sph/snapshot.hpp"
 
@@ -439,6 +440,42 @@ TEST(FreeSurface, TopLayerOfRestingBlock) {
 
 // The solver switches the detection on for a scene with solids and Eq. 6, and its flags after a
 // step mark the top layer.
+// The force logged on a solid is the reaction of what the fluid felt: with Eq. 6 for every pair
+// (walls without tension) a field of tension gives the walls no pressure force at all, while
+// with tension they feel it; a field of compression is the same either way.
+TEST(BodyForce, Eq6ClipsTheWallsTensionAsTheMomentumEquationDoes) {
+  const OneThread one_thread;
+  const sph::Case c = make_case(resting_scene());
+  Solver<2> solver = make_solver(c);
+  solver.advance(1e9); // sorts the particles and builds the cell grid
+  ParticleStore<2> ps = solver.particles();
+  std::uint8_t floor = 255;
+  for (std::size_t i = 0; i < ps.size() && floor == 255; ++i)
+    if (ps.kind_of(i) == Kind::ghost && ps.pos[1][i] < 0 && ps.pos[0][i] > 0.3 &&
+        ps.pos[0][i] < 0.5)
+      floor = ps.body[i];
+  ASSERT_NE(floor, 255);
+  sph::Physics tension = solver.physics(), no_tension = tension;
+  tension.wall_tension = true;
+  tension.negative_pressure_treatment = false;
+  no_tension.wall_tension = false;
+  auto force = [&](const sph::Physics &phy) {
+    return sph::body_force<2>(ps, solver.grid(), solver.kernel(), phy, floor, true).pressure;
+  };
+  for (auto &p : ps.p)
+    p = -500.0f; // tension everywhere
+  const auto pulled = force(tension), clipped = force(no_tension);
+  EXPECT_GT(pulled[1], 1.0); // the water pulls the floor up
+  EXPECT_EQ(clipped[0], 0.0);
+  EXPECT_EQ(clipped[1], 0.0);
+  for (auto &p : ps.p)
+    p = 500.0f; // compression everywhere
+  const auto pushed = force(tension), pushed_clipped = force(no_tension);
+  EXPECT_LT(pushed[1], -1.0); // and pushes it down
+  EXPECT_EQ(pushed[0], pushed_clipped[0]);
+  EXPECT_EQ(pushed[1], pushed_clipped[1]);
+}
+
 TEST(FreeSurface, SolverUsesDetection) {
   const OneThread one_thread;
   Scene s = resting_scene();
