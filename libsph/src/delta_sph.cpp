@@ -514,8 +514,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
   const Real eta2 = Real(0.01) * h * h;
   const Real nu = Real(phy.nu);
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
-  const bool treat = phy.negative_pressure_treatment && !ps.surface.empty();
-  const bool no_tension = !phy.wall_tension;
+  const Eq6Rule eq6(phy, ps);
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
@@ -556,7 +555,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
       const Real ri = rho[i], pi_ = p[i];
       // Eq. 6 acts between a free-surface fluid particle and a ghost particle (every fluid
       // particle when walls carry no tension).
-      const Real surf = no_tension || (treat && ps.surface[i]) ? Real(1) : Real(0);
+      const Real surf = eq6.clips(i) ? Real(1) : Real(0);
       Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
       Real lx = 0, ly = 0, lz = 0; // Morris viscous sums
 #pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz, lx, ly, lz)

@@ -45,16 +45,12 @@ double probe_pressure(const ParticleStore<D> &ps, const CellGrid<D> &grid,
 
 template <int D>
 BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
-                        const WendlandC2<D> &kernel, const Physics &phy, std::uint8_t body,
-                        bool eq6) {
+                        const WendlandC2<D> &kernel, const Physics &phy, std::uint8_t body) {
   // Serial, in store order: the log is the same bits at any thread count.
   BodyForce<D> f{};
   const bool mirror = D == 3 && grid.has_symmetry_plane();
   const Real y0 = grid.symmetry_plane();
-  // Eq. 6 as the momentum equation applies it (continuity_momentum_pass): for every pair when
-  // the walls carry no tension, else for free-surface fluid particles only.
-  const bool clip_all = eq6 && !phy.wall_tension;
-  const bool surface = eq6 && !clip_all && phy.negative_pressure_treatment && !ps.surface.empty();
+  const Eq6Rule eq6(phy, ps);
   const double visc_coef = phy.alpha * phy.c0 * phy.h * phy.rho0; // Eq. 5
   const double eta2 = 0.01 * phy.h * phy.h;
   for (std::size_t g = 0; g < ps.size(); ++g) {
@@ -86,8 +82,8 @@ BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
           if (!(r2 < kernel.support2))
             continue;
           double psum = double(ps.p[i]) + ps.p[g];
-          if (psum < 0 && (clip_all || (surface && ps.surface[i])))
-            psum = 0;                                                         // Eq. 6
+          if (psum < 0 && eq6.clips(i))
+            psum = 0; // Eq. 6, as the momentum equation applies it
           const double vv = vg * ps.mass[i] / ps.rho[i] * kernel.F(Real(r2)); // V_g V_i F
           for (int c = 0; c < D; ++c)
             f.pressure[c] += vv * psum * d[c];
@@ -148,7 +144,7 @@ template <int D> double front_position(const ParticleStore<D> &ps) {
 
 #define SPH_INSTANTIATE(D)                                                                         \
   template BodyForce<D> body_force<D>(const ParticleStore<D> &, const CellGrid<D> &,               \
-                                      const WendlandC2<D> &, const Physics &, std::uint8_t, bool); \
+                                      const WendlandC2<D> &, const Physics &, std::uint8_t);       \
   template double probe_pressure<D>(const ParticleStore<D> &, const CellGrid<D> &,                 \
                                     const WendlandC2<D> &, const Physics &,                        \
                                     const std::array<Real, D> &);                                  \

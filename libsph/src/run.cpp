@@ -161,10 +161,8 @@ public:
     if (!solids.empty())
       s.refresh_pressure();
     for (auto &b : solids) {
-      // With Eq. 6 as the fluid felt it: every fluid-ghost pair when the walls carry no tension;
-      // otherwise the free-surface particles, by the flags of the step's last stage.
-      const BodyForce<D> f = body_force<D>(ps, s.grid(), s.kernel(), s.physics(), b.first,
-                                           /*eq6=*/true);
+      // With Eq. 6 as the fluid felt it (free-surface flags: the step's last stage).
+      const BodyForce<D> f = body_force<D>(ps, s.grid(), s.kernel(), s.physics(), b.first);
       for (int d = 0; d < D; ++d)
         out_ << "," << f.total[d];
       for (int d = 0; d < D; ++d)

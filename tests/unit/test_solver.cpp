@@ -460,7 +460,7 @@ TEST(BodyForce, Eq6ClipsTheWallsTensionAsTheMomentumEquationDoes) {
   tension.negative_pressure_treatment = false;
   no_tension.wall_tension = false;
   auto force = [&](const sph::Physics &phy) {
-    return sph::body_force<2>(ps, solver.grid(), solver.kernel(), phy, floor, true).pressure;
+    return sph::body_force<2>(ps, solver.grid(), solver.kernel(), phy, floor).pressure;
   };
   for (auto &p : ps.p)
     p = -500.0f; // tension everywhere

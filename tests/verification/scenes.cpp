@@ -511,26 +511,25 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
   Ran r = run_scene("dam_break_buchner_2d", H / n, v, work, tag(n));
   Result res = base("dam_break_buchner_2d", r, n, v);
   const auto mon = read_csv(r.dir / "monitors.csv");
-  auto t = column(mon, "time"), p = column(mon, "p_P1");
-  std::vector<double> T, P;
-  for (std::size_t k = 0; k < t.size(); ++k) {
-    T.push_back(t[k] * std::sqrt(g / H));
-    P.push_back(p[k] / (rho * g * H));
-  }
-  // Signals in the paper's units, for the plot: P1 (0.16 m), then lower down the wall.
+  // Time and the wall probes in the paper's units: t sqrt(g/H), p / (rho g H).
+  std::vector<double> T = column(mon, "time");
+  for (auto &x : T)
+    x *= std::sqrt(g / H);
+  auto wall_probe = [&](const char *name) {
+    auto q = column(mon, name);
+    for (auto &x : q)
+      x /= rho * g * H;
+    return q;
+  };
+  const auto P = wall_probe("p_P1"), P100 = wall_probe("p_y100mm"), P60 = wall_probe("p_y60mm"),
+             P30 = wall_probe("p_y30mm"), P6 = wall_probe("p_y6mm");
+  // The signals, for the plot: P1 (0.16 m), then lower down the wall.
   {
-    const char *lower[] = {"p_y100mm", "p_y60mm", "p_y30mm", "p_y6mm"};
-    std::vector<std::vector<double>> q;
-    for (const char *name : lower)
-      q.push_back(column(mon, name));
     std::ofstream out(r.dir / "P1.csv");
     out << "T,p_over_rho_g_H,y100mm,y60mm,y30mm,y6mm\n";
-    for (std::size_t k = 0; k < T.size(); ++k) {
-      out << T[k] << "," << P[k];
-      for (const auto &c : q)
-        out << "," << c[k] / (rho * g * H);
-      out << "\n";
-    }
+    for (std::size_t k = 0; k < T.size(); ++k)
+      out << T[k] << "," << P[k] << "," << P100[k] << "," << P60[k] << "," << P30[k] << "," << P6[k]
+          << "\n";
   }
   const auto ref =
       read_csv(data_dir() / "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
@@ -559,17 +558,16 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
   // TrixiParticles' validation folder (decourcy_pressure_sensor_P1..P4.csv), in rho g H:
   // P1 itself (0.16 m) is their fourth sensor: 0.120 there.
   struct WallPoint {
-    const char *probe;
+    const char *figure;
+    const std::vector<double> &p;
     double reference;
   };
-  const WallPoint wall[] = {{"p_y6mm", 1.488}, {"p_y30mm", 1.359}, {"p_y60mm", 1.106}};
+  const WallPoint wall[] = {
+      {"plateau_y6mm", P6, 1.488}, {"plateau_y30mm", P30, 1.359}, {"plateau_y60mm", P60, 1.106}};
   double wall_rel = 0;
   for (const auto &w : wall) {
-    auto pw = column(mon, w.probe);
-    for (auto &x : pw)
-      x /= rho * g * H;
-    const double m = mean_over(T, pw, 2.7, 3.1);
-    res.figures.push_back({std::string("plateau_") + (w.probe + 2), m});
+    const double m = mean_over(T, w.p, 2.7, 3.1);
+    res.figures.push_back({w.figure, m});
     wall_rel = std::max(wall_rel, std::abs(m - w.reference) / w.reference);
   }
   const double top_abs = std::abs(sim - 0.120); // small at 0.16 m: the difference in rho g H
@@ -577,12 +575,9 @@ Result dam_break_buchner(int n, const Variant &v, const fs::path &work) {
   // (De Courcy et al.: t sqrt(g/H) = 2.414). It measures the dam-break front's speed over the
   // 2.02 m run, against a converged solution rather than an experiment.
   double arrival = -1;
-  {
-    const auto p30 = column(mon, "p_y30mm");
-    for (std::size_t k = 0; k < T.size() && arrival < 0; ++k)
-      if (p30[k] >= 0.5 * rho * g * H)
-        arrival = T[k];
-  }
+  for (std::size_t k = 0; k < T.size() && arrival < 0; ++k)
+    if (P30[k] >= 0.5)
+      arrival = T[k];
   const double arrival_rel = arrival < 0 ? 1.0 : std::abs(arrival - 2.414) / 2.414;
   res.figures.push_back({"front_arrival_t_sqrt_g_over_H", arrival});
   res.errors = {{"wall_6_to_60mm_vs_delta_sph_max_rel", wall_rel},

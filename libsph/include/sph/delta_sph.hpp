@@ -40,6 +40,20 @@ struct Physics {
   bool no_slip = false; // some solid is no-slip: ghost velocities are extrapolated
 };
 
+/// Which fluid particles Eq. 6 clips against ghost particles (their pressure sum, when < 0):
+/// every one when walls carry no tension, else the free-surface particles (the store's surface
+/// flags, present when Eq. 6 is on). Decided once per pass; the momentum equation and the logged
+/// solid force (body_force) both use it.
+struct Eq6Rule {
+  bool every = false, by_flag = false;
+  const std::uint8_t *flags = nullptr;
+  template <int D>
+  Eq6Rule(const Physics &phy, const ParticleStore<D> &ps)
+      : every(!phy.wall_tension), by_flag(phy.negative_pressure_treatment && !ps.surface.empty()),
+        flags(ps.surface.data()) {}
+  bool clips(std::size_t i) const { return every || (by_flag && flags[i]); }
+};
+
 /// Largest speed and acceleration magnitude of the fluid, for the time-step limits.
 struct RateBounds {
   double max_speed = 0, max_acc = 0;

@@ -39,16 +39,15 @@ double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const Wen
 /// terms of Eq. 3 between the body's ghost particles g and the fluid-like particles i,
 ///   pressure  F_p = sum_g sum_i V_g V_i (p_i + p_g) grad_i W_ig,
 ///   viscous   F_v = minus the Eq. 5 and laminar (Morris) terms of the fluid from the ghosts,
-/// with the negative-pressure treatment of Eq. 6 as the momentum equation applies it (when
-/// `eq6`: every pair when Physics::wall_tension is false, else free-surface particles), and
+/// with the negative-pressure treatment of Eq. 6 as the momentum equation applies it
+/// (Eq6Rule: every pair when Physics::wall_tension is false, else free-surface particles), and
 /// the mirror images of the fluid across a symmetry plane (the force on the half body that
 /// the half ship has; the whole hull's is twice its x and z components). The ghosts' pressure
 /// and velocity must be current (Solver::refresh_pressure).
 template <int D> struct BodyForce { std::array<double, D> pressure{}, viscous{}, total{}; };
 template <int D>
 BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
-                        const WendlandC2<D> &kernel, const Physics &phy, std::uint8_t body,
-                        bool eq6);
+                        const WendlandC2<D> &kernel, const Physics &phy, std::uint8_t body);
 
 /// Largest x of the fluid particles (dam-break surge front).
 template <int D> double front_position(const ParticleStore<D> &ps);
