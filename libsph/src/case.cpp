@@ -661,6 +661,10 @@ const Schema<Case> &case_schema() {
       {"water_level", R::required, number(&OpenBoundarySpec::water_level, non_negative)},
       {"outflow_level", R::optional,
        optional_number(&OpenBoundarySpec::outflow_level, non_negative)},
+      {"inflow", R::optional,
+       choice(&OpenBoundarySpec::inflow,
+              {{"fixed", OpenBoundarySpec::Inflow::fixed},
+               {"characteristic", OpenBoundarySpec::Inflow::characteristic}})},
   }};
   // [post] belongs to sph-post (libpost); positions in its product frame (see PostSpec).
   static const Schema<PostGaugeSpec> post_gauge{{

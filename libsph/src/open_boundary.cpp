@@ -54,6 +54,12 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   rho0_g_ = c.density * g;
   inv_c02_ = 1.0 / (c0 * c0);
   level_ = ob.outflow_level.value_or(ob.water_level); // the pressure outlet's level
+  characteristic_ = ob.inflow == OpenBoundarySpec::Inflow::characteristic;
+  still_ = ob.water_level;
+  depth_ = ob.water_level - tank.min[D - 1];
+  g_ = g;
+  for (int d = 1; d < D - 1; ++d) // the slab's plan area per unit length (3D: the width)
+    plan_width_ *= tank.max[d] - tank.min[d];
   for (std::size_t i = 0; i < ps.size(); ++i) {
     if (ps.kind[i] != k_inflow || ps.pos[0][i] > x_up + 0.25 * dx_)
       continue;
@@ -75,6 +81,7 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
 
   next_id_ = static_cast<std::uint32_t>(counter(counters, "next_id", double(max_id) + 1));
   t_applied_ = counter(counters, "t_applied", -1);
+  eta_ = counter(counters, "inflow_level", 0);
   tot_.mass_in = counter(counters, "mass_in", 0);
   tot_.mass_out = counter(counters, "mass_out", 0);
   tot_.mass_removed = counter(counters, "mass_removed", 0);
@@ -125,13 +132,36 @@ template <int D> std::map<std::string, double> OpenBoundary<D>::counters() const
           {"mass_in", tot_.mass_in},           {"mass_out", tot_.mass_out},
           {"mass_removed", tot_.mass_removed}, {"mass_lost", tot_.mass_lost},
           {"spawned", double(tot_.spawned)},   {"removed", double(tot_.removed)},
-          {"lost", double(tot_.lost)}};
+          {"lost", double(tot_.lost)},         {"inflow_level", eta_}};
+}
+
+template <int D> double OpenBoundary<D>::characteristic_velocity(double u) const {
+  const double d = std::max(depth_ + eta_, 0.0);
+  return (u + 2 * std::sqrt(g_ * depth_) - 2 * std::sqrt(g_ * d)) * d / depth_;
 }
 
 template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
-  const Real u_stream = Real(stream_velocity(t));
+  const double dt = t - t_applied_;
   t_applied_ = t;
   const std::size_t n = ps.size();
+  // The characteristic inflow's level: the water's volume in the slab [x_in1, x_in1 + L] (each
+  // particle weighted by the share of its lattice cell inside), over the slab's plan area.
+  if (characteristic_ && dt > 0) {
+    const double a = x_in1_, b = 2 * x_in1_ - x_in0_;
+    double volume = 0;
+    for (std::size_t i = 0; i < n; ++i) { // the buffer's last layer has a share in it too
+      if (ps.kind[i] != k_fluid && ps.kind[i] != k_inflow)
+        continue;
+      const double x = ps.pos[0][i];
+      const double w =
+          std::clamp((x - a) / dx_ + 0.5, 0.0, 1.0) * std::clamp((b - x) / dx_ + 0.5, 0.0, 1.0);
+      volume += w * double(ps.mass[i]) / double(ps.rho[i]);
+    }
+    const double eta = volume / ((b - a) * plan_width_) - depth_;
+    eta_ += std::min(dt / k_level_time, 1.0) * (eta - eta_);
+  }
+  const Real u_stream =
+      Real(characteristic_ ? characteristic_velocity(stream_velocity(t)) : stream_velocity(t));
   keep_.assign(n, 1);
   bool removed = false;
   double x_up = std::numeric_limits<double>::infinity();
@@ -155,6 +185,8 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
         ps.vel[0][i] = u_stream;
         for (int d = 1; d < D; ++d)
           ps.vel[d][i] = 0;
+        if (characteristic_) // the hydrostatic pressure below the measured level
+          ps.rho[i] = Real(rho0_ + buffer_pressure(ps.pos[D - 1][i]) * inv_c02_);
         x_up = std::min(x_up, x);
       }
     } else if (k == k_fluid) {
@@ -195,7 +227,12 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
       xs[0] = x_new;
       for (int d = 1; d < D; ++d)
         xs[d] = s.transverse[d - 1];
-      const std::size_t i = ps.add(xs, Kind::inflow, s.rho, s.p, s.mass);
+      Real rho = s.rho, p = s.p;
+      if (characteristic_) {
+        p = Real(buffer_pressure(s.transverse[D - 2]));
+        rho = Real(rho0_ + double(p) * inv_c02_);
+      }
+      const std::size_t i = ps.add(xs, Kind::inflow, rho, p, s.mass);
       ps.id[i] = next_id_++;
       ps.vel[0][i] = u_stream;
       ++tot_.spawned;

@@ -498,6 +498,23 @@ TEST(CaseErrors, OutflowLevel) {
   expect_error(text, line_of(text, "outflow_level"), "open_boundary.outflow_level", "number");
 }
 
+// What the inflow holds: the stream and the still level (the default) or the incoming
+// characteristic.
+TEST(CaseErrors, InflowCondition) {
+  const std::string base =
+      replace(dam2d, "slip = \"no-slip\"", "slip = \"free-slip\"") +
+      "[open_boundary]\nvelocity = 1.0\ninflow_length = 0.04\noutflow_length = 0.04\n"
+      "water_level = 0.6\n";
+  using Inflow = sph::OpenBoundarySpec::Inflow;
+  EXPECT_EQ(sph::parse_case(base, "test.toml").open_boundary->inflow, Inflow::fixed);
+  EXPECT_EQ(
+      sph::parse_case(base + "inflow = \"characteristic\"\n", "test.toml").open_boundary->inflow,
+      Inflow::characteristic);
+  const std::string text = base + "inflow = \"riemann\"\n";
+  expect_error(text, line_of(text, "inflow ="), "open_boundary.inflow",
+               "must be 'fixed' or 'characteristic', got 'riemann'");
+}
+
 TEST(CaseErrors, NoSlipTankWithOpenBoundaries) {
   std::string text = dam2d + "[open_boundary]\nvelocity = 1.0\ninflow_length = 0.04\n"
                              "outflow_length = 0.04\nwater_level = 0.6\n";

@@ -195,6 +195,76 @@ TEST(OpenBoundary, OutletDensityBelowTheOutflowLevel) {
   }
 }
 
+// The characteristic inflow (open_boundary.inflow = "characteristic"): the level is the fluid's
+// volume in the slab of one inflow length behind the inflow over its plan area, minus the still
+// depth; the buffer then moves at u_c (H + eta) / H with u_c = U + 2 sqrt(g H) - 2 sqrt(g (H +
+// eta)) and carries the hydrostatic pressure below the still level + eta. At rest the level
+// reads 0 and the buffer moves at U, as the fixed inflow's.
+TEST(OpenBoundary, CharacteristicInflowFollowsTheLevelBehindIt) {
+  const double H = 0.3, U = 1.0, g = 9.81;
+  for (const double eta : {0.0, 0.03, -0.02}) {
+    for (const bool characteristic : {false, true}) {
+      sph::Case c = stream_case(1.0);
+      if (characteristic)
+        c.open_boundary->inflow = sph::OpenBoundarySpec::Inflow::characteristic;
+      ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+      sph::OpenBoundary<2> ob(c, ps, {});
+      // Raise the level in the slab [0.1, 0.2] m by eta: the same mass in the volume of a
+      // column H + eta deep (the lattice's cells lie wholly inside or outside the slab).
+      int in_slab = 0;
+      for (std::size_t i = 0; i < ps.size(); ++i)
+        if (ps.kind_of(i) == Kind::fluid && ps.pos[0][i] > 0.1f && ps.pos[0][i] < 0.2f) {
+          ps.rho[i] = float(ps.rho[i] * H / (H + eta));
+          ++in_slab;
+        }
+      ASSERT_EQ(in_slab, 4 * 12);
+      ob.apply(ps, 0.5); // after the ramp; a first call takes the level in full
+      const double c0 = sph::sound_speed(c);
+      const double level = characteristic ? eta : 0.0;
+      const double u_c = U + 2 * std::sqrt(g * H) - 2 * std::sqrt(g * (H + eta));
+      const double u_b = characteristic ? u_c * (H + eta) / H : U;
+      EXPECT_NEAR(ob.inflow_level(), level, 2e-5) << "eta " << eta;
+      int buffer = 0;
+      for (std::size_t i = 0; i < ps.size(); ++i) {
+        if (ps.kind_of(i) != Kind::inflow)
+          continue;
+        ++buffer;
+        EXPECT_NEAR(ps.vel[0][i], u_b, 1e-5) << "eta " << eta;
+        const double p = std::max(0.0, 1000.0 * 9.81 * (H + level - ps.pos[1][i]));
+        EXPECT_NEAR(ps.rho[i], 1000.0 + p / (c0 * c0), 1e-4) << "eta " << eta;
+      }
+      EXPECT_GT(buffer, 0);
+      // A wave of elevation leaving upstream carries a velocity deficit (linear theory:
+      // u - U = -eta (sqrt(g H) - U) / H - 3/4 sqrt(g H) (eta / H)^2 to second order in eta / H,
+      // 0.1 and -0.067 here).
+      if (characteristic && eta != 0) {
+        const double c_wave = std::sqrt(g * H), linear = -eta * (c_wave - U) / H;
+        EXPECT_LT((u_b - U) * eta, 0.0);
+        EXPECT_NEAR(u_b - U, linear - 0.75 * c_wave * (eta / H) * (eta / H),
+                    0.05 * std::abs(linear))
+            << "eta " << eta;
+      }
+    }
+  }
+}
+
+// The level is read from every water particle's share in the slab, the buffer's last layer
+// included: carried part of a spacing downstream (as by the stream between two conversions), the
+// still water still reads level 0.
+TEST(OpenBoundary, CharacteristicInflowLevelIsZeroForShiftedStillWater) {
+  for (const double shift : {0.3, 0.5, 0.8}) {
+    sph::Case c = stream_case(1.0);
+    c.open_boundary->inflow = sph::OpenBoundarySpec::Inflow::characteristic;
+    ParticleStore<2> ps = geom::fill_box_scene<2>(c, nullptr);
+    sph::OpenBoundary<2> ob(c, ps, {});
+    for (std::size_t i = 0; i < ps.size(); ++i)
+      if (ps.kind_of(i) != Kind::ghost)
+        ps.pos[0][i] += float(shift * c.dx);
+    ob.apply(ps, 0.5);
+    EXPECT_NEAR(ob.inflow_level(), 0.0, 2e-5) << "shifted by " << shift << " dx";
+  }
+}
+
 // Above an open top the side walls end: a particle beyond a side wall's inner face there has
 // gone over the wall (onto its top or out of the tank) and has left; in the wall layers below the
 // top it is the wall guard's (Solver::guard_walls); beyond the open x faces the buffers' ends and
@@ -246,50 +316,59 @@ void expect_same_snapshot(const fs::path &a, const fs::path &b) {
   EXPECT_EQ(pa.id, pb.id);
 }
 
+// For both inflow conditions (the characteristic one keeps its filtered level in the snapshot).
 TEST(OpenBoundary, ResumeContinuesBitForBit) {
   const OneThread one_thread;
-  TempDir tmp;
-  const sph::Case full = stream_case(0.4, 0.2, 0.2);
-  const sph::Case half = stream_case(0.2, 0.2, 0.2);
-  const fs::path init = tmp.dir / "particles.h5";
-  {
-    sph::SnapshotMeta m;
-    m.dx = full.dx;
-    m.h = full.h_over_dx * full.dx;
-    m.c0 = sph::sound_speed(full);
-    m.case_text = full.source_text;
-    sph::write_snapshot(init, geom::fill_box_scene<2>(full, nullptr), m);
-  }
-  sph::RunOptions one;
-  one.out_dir = tmp.dir / "one";
-  one.input = init;
-  const sph::RunResult r1 = sph::run_case(full, one);
+  for (const auto inflow :
+       {sph::OpenBoundarySpec::Inflow::fixed, sph::OpenBoundarySpec::Inflow::characteristic}) {
+    SCOPED_TRACE(inflow == sph::OpenBoundarySpec::Inflow::fixed ? "fixed" : "characteristic");
+    TempDir tmp;
+    sph::Case full = stream_case(0.4, 0.2, 0.2);
+    sph::Case half = stream_case(0.2, 0.2, 0.2);
+    full.open_boundary->inflow = half.open_boundary->inflow = inflow;
+    const fs::path init = tmp.dir / "particles.h5";
+    {
+      sph::SnapshotMeta m;
+      m.dx = full.dx;
+      m.h = full.h_over_dx * full.dx;
+      m.c0 = sph::sound_speed(full);
+      m.case_text = full.source_text;
+      sph::write_snapshot(init, geom::fill_box_scene<2>(full, nullptr), m);
+    }
+    sph::RunOptions one;
+    one.out_dir = tmp.dir / "one";
+    one.input = init;
+    const sph::RunResult r1 = sph::run_case(full, one);
 
-  sph::RunOptions first;
-  first.out_dir = tmp.dir / "two";
-  first.input = init;
-  const sph::RunResult r2a = sph::run_case(half, first);
-  sph::RunOptions second;
-  second.out_dir = first.out_dir;
-  second.input = first.out_dir / sph::snapshot_name(1);
-  second.resume = true;
-  const sph::RunResult r2b = sph::run_case(full, second);
-  EXPECT_EQ(r2a.steps + r2b.steps, r1.steps);
-  // Particles came and went in both halves.
-  sph::SnapshotMeta m = sph::read_snapshot_meta(one.out_dir / sph::snapshot_name(2));
-  EXPECT_GT(m.counters.at("spawned"), 0.0);
-  EXPECT_GT(m.counters.at("removed"), 0.0);
-  for (int k : {1, 2})
-    expect_same_snapshot(one.out_dir / sph::snapshot_name(k),
-                         first.out_dir / sph::snapshot_name(k));
-  // The mass log continues seamlessly too.
-  auto slurp = [](const fs::path &f) {
-    std::ifstream in(f);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  };
-  EXPECT_EQ(slurp(one.out_dir / "monitors.csv"), slurp(first.out_dir / "monitors.csv"));
+    sph::RunOptions first;
+    first.out_dir = tmp.dir / "two";
+    first.input = init;
+    const sph::RunResult r2a = sph::run_case(half, first);
+    sph::RunOptions second;
+    second.out_dir = first.out_dir;
+    second.input = first.out_dir / sph::snapshot_name(1);
+    second.resume = true;
+    const sph::RunResult r2b = sph::run_case(full, second);
+    EXPECT_EQ(r2a.steps + r2b.steps, r1.steps);
+    // Particles came and went in both halves.
+    sph::SnapshotMeta m = sph::read_snapshot_meta(one.out_dir / sph::snapshot_name(2));
+    EXPECT_GT(m.counters.at("spawned"), 0.0);
+    EXPECT_GT(m.counters.at("removed"), 0.0);
+    for (int k : {1, 2})
+      expect_same_snapshot(one.out_dir / sph::snapshot_name(k),
+                           first.out_dir / sph::snapshot_name(k));
+    // The mass log continues seamlessly too.
+    auto slurp = [](const fs::path &f) {
+      std::ifstream in(f);
+      std::stringstream ss;
+      ss << in.rdbuf();
+      return ss.str();
+    };
+    EXPECT_EQ(slurp(one.out_dir / "monitors.csv"), slurp(first.out_dir / "monitors.csv"));
+    if (inflow == sph::OpenBoundarySpec::Inflow::characteristic) {
+      EXPECT_NE(m.counters.at("inflow_level"), 0.0);
+    }
+  }
 }
 
 } // namespace

@@ -224,18 +224,24 @@ template <int D> double min_kernel_sum_behind_inflow(const fs::path &snap, const
 
 } // namespace
 
-Result uniform_stream(int dim, int n, const Variant &v, const fs::path &work) {
+Result uniform_stream(int dim, int n, const Variant &v, const fs::path &work,
+                      sph::OpenBoundarySpec::Inflow inflow) {
   const std::string name = dim == 2 ? "uniform_stream_2d" : "uniform_stream_3d";
   const sph::Case c0 = sph::read_case(source_dir() / "cases" / name / "case.toml");
   const double depth = c0.open_boundary->water_level - c0.tank->min[dim - 1];
   const double dx = depth / n;
-  Ran r = run_scene(name, dx, v, work, tag(n), [&](sph::Case &c) {
-    // The buffers stay one kernel support (2h) deep at every resolution.
-    const double support = 2 * c.h_over_dx * c.dx;
-    c.open_boundary->inflow_length = std::max(c.open_boundary->inflow_length, support);
-    c.open_boundary->outflow_length = std::max(c.open_boundary->outflow_length, support);
-  });
+  const bool characteristic = inflow == sph::OpenBoundarySpec::Inflow::characteristic;
+  Ran r = run_scene(
+      name, dx, v, work, tag(n) + (characteristic ? "_characteristic" : ""), [&](sph::Case &c) {
+        c.open_boundary->inflow = inflow;
+        // The buffers stay one kernel support (2h) deep at every resolution.
+        const double support = 2 * c.h_over_dx * c.dx;
+        c.open_boundary->inflow_length = std::max(c.open_boundary->inflow_length, support);
+        c.open_boundary->outflow_length = std::max(c.open_boundary->outflow_length, support);
+      });
   Result res = base(name, r, n, v);
+  if (characteristic)
+    res.variant += "_characteristic";
   const auto mon = read_csv(r.dir / "monitors.csv");
   const auto t = column(mon, "time"), mass = column(mon, "mass_tank"),
              m_in = column(mon, "mass_in"), m_out = column(mon, "mass_out"),

@@ -48,7 +48,10 @@ Result standing_wave(int n, const Variant &v, const std::filesystem::path &work)
 ///    mismatch of the time-averaged mass fluxes through inflow and outflow, the drift of the fluid
 ///    mass, the free surface's largest deviation from the still level (in dx) after the ramp, and
 ///    1 - the smallest kernel sum one support downstream of the inflow.
-Result uniform_stream(int dim, int n, const Variant &v, const std::filesystem::path &work);
+/// `inflow`: what the inflow holds (open_boundary.inflow); the characteristic variant's name ends
+/// in "_characteristic".
+Result uniform_stream(int dim, int n, const Variant &v, const std::filesystem::path &work,
+                      sph::OpenBoundarySpec::Inflow inflow = sph::OpenBoundarySpec::Inflow::fixed);
 
 /// 6. Flow past a circular cylinder at Re = 100 in a uniform-flow tank without a free surface
 ///    (issue 5), D/dx = n: the mean drag coefficient and the Strouhal number against the

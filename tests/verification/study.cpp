@@ -161,6 +161,11 @@ int main(int argc, char **argv) {
   run("uniform_stream_2d", [&](const fs::path &d) {
     for (int n : {15, 25, 40})
       report(d, [&] { return verify::uniform_stream(2, n, rk4, work); });
+    for (int n : {15, 25, 40})
+      report(d, [&] {
+        return verify::uniform_stream(2, n, rk4, work,
+                                      sph::OpenBoundarySpec::Inflow::characteristic);
+      });
   });
   run("uniform_stream_3d", [&](const fs::path &d) {
     for (int n : {10, 15, 20})

@@ -103,6 +103,14 @@ TEST(Verification, UniformStream2D) {
   expect_uniform_stream(r);
 }
 
+// The characteristic inflow holds the empty tank's stream as the fixed one does.
+TEST(Verification, UniformStream2DCharacteristicInflow) {
+  const auto r = verify::uniform_stream(2, 25, {sph::Integrator::rk4, 2.0}, work(),
+                                        sph::OpenBoundarySpec::Inflow::characteristic);
+  print(r);
+  expect_uniform_stream(r);
+}
+
 TEST(Verification, UniformStream3D) {
   const auto r = verify::uniform_stream(3, 15, {sph::Integrator::rk4, 2.0}, work());
   print(r);

@@ -46,6 +46,12 @@ struct OpenBoundarySpec {
   // pressure below it. Lower than water_level for a free outfall (a stream that leaves
   // supercritical, as behind a sluice gate), so that the upstream level is not backed up.
   std::optional<double> outflow_level;
+  // What the inflow holds. fixed: the stream velocity U(t) and the still-water level (a long
+  // wave that reaches it from downstream is reflected). characteristic: the incoming
+  // shallow-water Riemann invariant u + 2 sqrt(g d) of the undisturbed stream, so that such a
+  // wave leaves upstream; the buffer's velocity and hydrostatic level follow the level measured
+  // just downstream of it (as ahead of a ship in a towing tank, where the water is free).
+  enum class Inflow { fixed, characteristic } inflow = Inflow::fixed;
 };
 
 /// [[geometry.fluid]]: a block of fluid particles on the lattice.

@@ -11,6 +11,16 @@
 //                 below the outflow's level at its depth (a pressure outlet); rates frozen (but
 //                 for the ramp's uniform acceleration dU/dt, which every moving particle gets
 //                 while U ramps up); it is removed once it passes x_out1.
+//   inflow = "characteristic" (OpenBoundarySpec::Inflow): the buffer holds the incoming
+//                 shallow-water Riemann invariant u + 2 sqrt(g d) of the undisturbed stream
+//                 (depth H, velocity U(t)) instead of U and the still level. The level eta is
+//                 measured in the slab of one inflow length downstream of x_in1 (the water's
+//                 volume m/rho over the slab's plan area, minus H; filtered over k_level_time);
+//                 the buffer then moves at u_c (H + eta) / H, u_c = U + 2 sqrt(g H) -
+//                 2 sqrt(g (H + eta)), which carries the flux of the state (u_c, H + eta) through
+//                 the buffer's fixed depth, and carries the hydrostatic pressure below the level
+//                 still + eta. A long wave from downstream (a ship's blockage wave) then leaves
+//                 upstream instead of being reflected.
 //   elsewhere:   a fluid-like particle outside the tank (a splash over a side wall, through the
 //                 floor or out of the inflow's upstream face) is removed and counted.
 //
@@ -87,6 +97,11 @@ public:
   std::map<std::string, double> counters() const;
 
   double inflow_end() const { return x_in1_; }
+  /// The filtered level above the still water measured downstream of the inflow [m] (0 for a
+  /// fixed inflow).
+  double inflow_level() const { return eta_; }
+  /// The filter's time constant of the measured level [s].
+  static constexpr double k_level_time = 0.1;
   double outflow_start() const { return x_out0_; }
 
 private:
@@ -97,12 +112,19 @@ private:
   double U_, ramp_, dx_;
   double x_in0_, x_in1_, x_out0_, x_out1_;
   double rho0_ = 0, rho0_g_ = 0, inv_c02_ = 0, level_ = 0; // hydrostatic state of the buffers
-  TankExit<D> exit_;        // outside it a particle has left the tank
-  std::vector<Site> layer_; // the sites of one inflow layer
+  bool characteristic_ = false;
+  double still_ = 0, depth_ = 0, g_ = 0, plan_width_ = 1; // still level, its depth H, g, width
+  double eta_ = 0;                                        // the filtered inflow level [m]
+  TankExit<D> exit_;                                      // outside it a particle has left the tank
+  std::vector<Site> layer_;                               // the sites of one inflow layer
   double t_applied_ = -1;
   std::uint32_t next_id_ = 0;
   OpenBoundaryTotals tot_;
   std::vector<std::uint8_t> keep_; // scratch, kept between steps
+  /// The characteristic inflow's buffer velocity for the stream velocity u (see the top).
+  double characteristic_velocity(double u) const;
+  /// The hydrostatic pressure at height z below the characteristic inflow's level.
+  double buffer_pressure(double z) const { return std::max(0.0, rho0_g_ * (still_ + eta_ - z)); }
 };
 
 } // namespace sph
