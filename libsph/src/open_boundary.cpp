@@ -152,10 +152,7 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
     for (std::size_t i = 0; i < n; ++i) { // the buffer's last layer has a share in it too
       if (ps.kind[i] != k_fluid && ps.kind[i] != k_inflow)
         continue;
-      const double x = ps.pos[0][i];
-      const double w =
-          std::clamp((x - a) / dx_ + 0.5, 0.0, 1.0) * std::clamp((b - x) / dx_ + 0.5, 0.0, 1.0);
-      volume += w * double(ps.mass[i]) / double(ps.rho[i]);
+      volume += cell_share(ps.pos[0][i], a, b, dx_) * double(ps.mass[i]) / double(ps.rho[i]);
     }
     const double eta = volume / ((b - a) * plan_width_) - depth_;
     eta_ += std::min(dt / k_level_time, 1.0) * (eta - eta_);

@@ -13,6 +13,7 @@
 
 #include <omp.h>
 
+#include "sph/open_boundary.hpp"
 #include "sph/probes.hpp"
 #include "sph/snapshot.hpp"
 #include "sph/solver.hpp"
@@ -183,10 +184,7 @@ public:
           mass += ps.mass[i];
         if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
           continue;
-        const double x = ps.pos[0][i];
-        const double w =
-            std::clamp((x - a) / dx + 0.5, 0.0, 1.0) * std::clamp((b - x) / dx + 0.5, 0.0, 1.0);
-        tank += w * ps.mass[i];
+        tank += cell_share(ps.pos[0][i], a, b, dx) * ps.mass[i];
       }
       const OpenBoundaryTotals &t = ob->totals();
       out_ << "," << mass << "," << tank << "," << t.mass_in << "," << t.mass_out << ","

@@ -24,6 +24,7 @@
 #include "scenes.hpp"
 #include "sph/case.hpp"
 #include "sph/cell_grid.hpp"
+#include "sph/open_boundary.hpp"
 #include "sph/run.hpp"
 #include "sph/snapshot.hpp"
 
@@ -355,10 +356,7 @@ template <int D> OpenBalance open_balance(const Outcome &o, const sph::Case &c) 
                e = c.tank->max[0] - c.open_boundary->outflow_length;
   for (std::size_t i = 0; i < ps.size(); ++i)
     if (ps.kind_of(i) == Kind::fluid) {
-      const double x = ps.pos[0][i];
-      const double w =
-          std::clamp((x - a) / dx + 0.5, 0.0, 1.0) * std::clamp((e - x) / dx + 0.5, 0.0, 1.0);
-      b.outside_fluid += (1 - w) * ps.mass[i];
+      b.outside_fluid += (1 - sph::cell_share(ps.pos[0][i], a, e, dx)) * ps.mass[i];
     }
   b.tank_residual =
       last(o, "mass_tank") - first(o, "mass_tank") + b.outside_fluid - (net - b.mass_lost);

@@ -30,6 +30,7 @@
 // bit for bit.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -66,6 +67,13 @@ template <int D> struct TankExit {
     return out && finite;
   }
 };
+
+/// The share of a particle's lattice cell [x - dx/2, x + dx/2] that lies inside [a, b] along x
+/// (b - a >= dx): a layer crossing a face moves its mass over gradually instead of at once. The
+/// tank's mass between the buffers and the characteristic inflow's level weigh by it.
+inline double cell_share(double x, double a, double b, double dx) {
+  return std::clamp((x - a) / dx + 0.5, 0.0, 1.0) * std::clamp((b - x) / dx + 0.5, 0.0, 1.0);
+}
 
 /// Running totals of the open boundaries [kg] and particle counts.
 struct OpenBoundaryTotals {
