@@ -5,6 +5,7 @@
 #include <sys/resource.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <exception>
 #include <filesystem>
@@ -105,6 +106,33 @@ template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
   return 0;
 }
 
+/// The tank's blockage by the hull and the flow past it by Schijf's one-dimensional theory.
+std::string blockage_line(const sph::Case &c, const geom::HullSceneReport &r) {
+  const sph::TankSpec &tank = *c.tank;
+  const double depth = r.water_level - tank.min[2];
+  const double section = (tank.max[1] - tank.min[1]) * depth;
+  if (!(depth > 0) || !(r.section_max > 0))
+    return {};
+  const double m = r.section_max / section;
+  std::string text =
+      line("blockage    largest hull section below z = %g m: %.4g m^2 at x = %.4g m (lattice), "
+           "%.2f %% of the tank's %.4g m^2%s\n",
+           r.water_level, r.section_max, r.section_max_x, 100 * m, section,
+           tank.symmetry_min_y ? " (the half hull in the half tank)" : "");
+  if (!c.open_boundary)
+    return text;
+  const double g = std::hypot(c.gravity[0], c.gravity[1], c.gravity[2]);
+  const double froude = c.open_boundary->velocity / std::sqrt(g * depth);
+  const geom::SchijfLimits lim = geom::schijf_limits(m);
+  const char *regime = froude < lim.lower   ? "subcritical"
+                       : froude > lim.upper ? "supercritical"
+                                            : "transcritical: no steady flow past the hull in "
+                                              "this theory (the water ahead of it rises)";
+  return text + line("  channel   U / sqrt(g h) = %.3f; Schijf's limits %.3f and %.3f (%.2f of the "
+                     "lower): %s\n",
+                     froude, lim.lower, lim.upper, froude / lim.lower, regime);
+}
+
 int prepare_hull(const sph::Case &c, const fs::path &out) {
   const auto t0 = std::chrono::steady_clock::now();
   const sph::HullSpec &hs = *c.hull;
@@ -162,6 +190,7 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
                "2h below the surface: min %.4f at (%.4g, %.4g, %.4g), mean %.4f, %zu below %.2f\n",
                r.kernel_checked, r.kernel_min, r.kernel_min_at[0], r.kernel_min_at[1],
                r.kernel_min_at[2], r.kernel_mean, r.kernel_below, r.kernel_threshold);
+  text += blockage_line(c, r);
   write_particles<3>(c, out, ps, r.box.h, r.box.c0);
   sph::write_solid_distance(out / "hull_distance.h5", r.distance);
   geom::write_vtk(out / "hull.vtk", hull.mesh, "kcs-prep hull surface (tank axes) of " + c.name);

@@ -302,10 +302,15 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
   // the lattice volume and wetted area below the water level.
   say("hull ghosts", 0.5);
   std::size_t inside_wet = 0, skin_wet = 0;
+  // The hull's section below the water level in each x layer of sites: dx^2 per site, a site
+  // within dx/2 of the surface weighted by its share inside (1/2 - s/dx).
+  std::vector<double> section(std::size_t(nx), 0.0);
   for (long k = 0; k < nz; ++k)
     for (long j = 0; j < ny; ++j)
       for (long i = 0; i < nx; ++i) {
         const double s = sd[cell(i, j, k)];
+        if (site(i, j, k)[2] < level)
+          section[std::size_t(i)] += std::clamp(0.5 - s / dx, 0.0, 1.0) * dx * dx;
         // Wetted area: the sites of the slab |s| < dx/2 about the surface, dx^2 each (a slab
         // centred on the surface has no first-order curvature bias).
         if (std::abs(s) < half && site(i, j, k)[2] < level)
@@ -330,6 +335,11 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
     ps.id[p] = static_cast<std::uint32_t>(p);
   ps.shrink_to_fit();
   rep.volume_lattice = rep.half_factor * double(inside_wet) * vol;
+  for (long i = 0; i < nx; ++i)
+    if (section[std::size_t(i)] > rep.section_max) {
+      rep.section_max = section[std::size_t(i)];
+      rep.section_max_x = site(i, 0, 0)[0];
+    }
   rep.area_lattice = rep.half_factor * double(skin_wet) * dx * dx;
   rep.volume_mesh = volume_below(hull.mesh, level);
   rep.area_mesh = area_below(hull.mesh, level);

@@ -294,6 +294,12 @@ void extrude_sides(TriMesh &m, double top, const std::string &file, ExtrusionRep
     *report = r;
 }
 
+SchijfLimits schijf_limits(double blockage) {
+  const double m = std::clamp(blockage, 0.0, 1.0), theta = std::asin(1 - m);
+  return {std::pow(2 * std::sin(theta / 3), 1.5),
+          std::pow(2 * std::sin((std::numbers::pi - theta) / 3), 1.5)};
+}
+
 double volume_below(const TriMesh &m, double level) {
   double v = 0;
   for_each_part_below(m, level, [&](const Point3 &a, const Point3 &b, const Point3 &c) {

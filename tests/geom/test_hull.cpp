@@ -335,6 +335,10 @@ TEST(HullScene, BoxOnTheLatticeGivesExactCounts) {
   EXPECT_NEAR(r.volume_mesh, 0.2 * 0.2 * 0.12, 1e-9);
   EXPECT_NEAR(r.volume_lattice, 0.2 * 0.2 * 0.12, 1e-12);
   EXPECT_NEAR(r.area_mesh, 0.2 * 0.2 + 4 * 0.2 * 0.12, 1e-8);
+  // The half box's section below the water, y [0, 0.1] x z [-0.12, 0], in a layer inside it.
+  EXPECT_NEAR(r.section_max, 0.1 * 0.12, 1e-8); // the faces within float precision of dx/2
+  EXPECT_GT(r.section_max_x, 0.4);
+  EXPECT_LT(r.section_max_x, 0.6);
   EXPECT_GE(r.min_fluid_distance, 0.01 * (1 - 1e-6));
   EXPECT_GT(r.kernel_checked, 0u);
   EXPECT_GE(r.kernel_min, 0.98);
@@ -415,8 +419,29 @@ TEST(HullScene, WigleyLatticeVolume) {
   const double exact = 4.0 / 9.0 * L * B * T;
   EXPECT_NEAR(r.volume_mesh / exact, 1.0, 2e-3);
   EXPECT_NEAR(r.volume_lattice / exact, 1.0, 0.02);
+  // The half hull's midship section below the water, (B/2) (2T/3) = B T / 3, at the midship
+  // (x = 0.25 + L/2) within a spacing; the lattice layers straddle it, so the largest is within
+  // 2 % (a layer dx from the midship has (1 - (2 dx / L)^2) of it).
+  EXPECT_NEAR(r.section_max / (B * T / 3), 1.0, 0.02);
+  EXPECT_NEAR(r.section_max_x, 0.25 + L / 2, dx);
   EXPECT_GE(r.min_fluid_distance, 0.5 * dx * (1 - 1e-3));
   EXPECT_GE(r.kernel_min, 0.98);
+}
+
+TEST(Blockage, SchijfLimitsSolveTheCriticalFlowRelation) {
+  // Schijf's limits are the roots of 1 - m = (3/2) F^(2/3) - F^2 / 2, one below 1 and one above.
+  for (const double m : {0.006, 0.029, 0.058, 0.089, 0.2, 0.5}) {
+    const geom::SchijfLimits lim = geom::schijf_limits(m);
+    for (const double f : {lim.lower, lim.upper})
+      EXPECT_NEAR(1.5 * std::cbrt(f * f) - 0.5 * f * f, 1 - m, 1e-12) << "m = " << m;
+    EXPECT_LT(lim.lower, 1.0);
+    EXPECT_GT(lim.upper, 1.0);
+  }
+  // No blockage: both at critical flow; the band widens with the blockage.
+  EXPECT_NEAR(geom::schijf_limits(0).lower, 1.0, 1e-12);
+  EXPECT_NEAR(geom::schijf_limits(0).upper, 1.0, 1e-12);
+  EXPECT_LT(geom::schijf_limits(0.089).lower, geom::schijf_limits(0.029).lower);
+  EXPECT_GT(geom::schijf_limits(0.089).upper, geom::schijf_limits(0.029).upper);
 }
 
 // ---- kcs-prep on good and bad meshes --------------------------------------------------------
@@ -465,6 +490,41 @@ TEST(KcsPrep, WritesParticlesReportAndHullPreview) {
 namespace {
 
 /// A bad mesh file must stop kcs-prep with `message`, a non-zero exit and no output.
+TEST(KcsPrep, ReportsTheBlockageAndTheFlowRegime) {
+  // A sphere of radius 0.2 m centred on the waterline in a half tank 0.5 m wide and 0.6 m deep
+  // with a uniform inflow: the quarter disc below the water, pi R^2 / 4 = 0.0314 m^2, blocks
+  // 10.5 % of the 0.3 m^2 section. Schijf's lower limit is then 0.61; U / sqrt(g h) is 0.412 at
+  // 1 m/s (subcritical) and 1.03 at 2.5 m/s (transcritical).
+  for (const double u : {1.0, 2.5}) {
+    const fs::path dir = scratch(u < 2 ? "prep_blockage_sub" : "prep_blockage_trans");
+    write_stl(dir / "sphere.stl", sphere({0.2, 0, 0}, 0.2, 24, 48));
+    std::string text =
+        hull_case("sphere.stl", 0.4, 0.04, {1.6, 0.5, 0.4}, -0.6, 0.6,
+                  "[open_boundary]\nvelocity = " + std::to_string(u) +
+                      "\ninflow_length = 0.16\noutflow_length = 0.16\nwater_level = 0.0\n");
+    const std::string sym = "symmetry_min_y = true\n";
+    text.insert(text.find(sym) + sym.size(), "open_top = true\nslip = \"free-slip\"\n");
+    std::ofstream(dir / "case.toml") << text;
+    const PrepRun run = kcs_prep(dir / "case.toml", dir / "out");
+    ASSERT_EQ(run.rc, 0) << run.log;
+    const std::size_t at = run.log.find("blockage    largest hull section below z = 0 m: ");
+    ASSERT_NE(at, std::string::npos) << run.log;
+    double section = 0, percent = 0;
+    ASSERT_EQ(std::sscanf(run.log.c_str() + at,
+                          "blockage    largest hull section below z = 0 m: %lf m^2 at x = %*f m "
+                          "(lattice), %lf %%",
+                          &section, &percent),
+              2)
+        << run.log.substr(at, 200);
+    EXPECT_NEAR(section / (pi * 0.04 / 4), 1.0, 0.03);
+    EXPECT_NEAR(percent, 100 * section / 0.3, 0.01);
+    const std::string froude = u < 2 ? "U / sqrt(g h) = 0.412" : "U / sqrt(g h) = 1.030";
+    EXPECT_NE(run.log.find(froude), std::string::npos) << run.log;
+    EXPECT_NE(run.log.find(u < 2 ? "): subcritical" : "): transcritical"), std::string::npos)
+        << run.log;
+  }
+}
+
 void expect_refused(const std::string &name, const std::string &file_name,
                     const std::function<void(const fs::path &)> &make, const std::string &message,
                     const std::string &extra = "") {

@@ -110,6 +110,15 @@ double volume_below(const TriMesh &mesh, double level);
 /// Area of the surface below z = level (the wetted area at that waterline).
 double area_below(const TriMesh &mesh, double level);
 
+/// The blockage of a channel of section A by a body of section S (m = S / A) in Schijf's
+/// one-dimensional theory: no steady flow past the body for depth Froude numbers U / sqrt(g h)
+/// between the two limits, the roots of 1 - m = (3/2) F^(2/3) - F^2 / 2 (a lower one below 1,
+/// an upper one above): F = (2 sin(theta / 3))^(3/2) with theta = asin(1 - m) and pi - asin(1 - m).
+struct SchijfLimits {
+  double lower = 1, upper = 1;
+};
+SchijfLimits schijf_limits(double blockage);
+
 /// Writes a legacy ASCII VTK POLYDATA file (ParaView), atomically (temporary name, rename).
 void write_vtk(const std::filesystem::path &file, const TriMesh &mesh, const std::string &title);
 
@@ -139,6 +148,10 @@ struct HullSceneReport {
   // Whole hull below the water level: from the mesh, and from the lattice (sites inside times
   // dx^3; sites within dx/2 of the surface times dx^2 for the area), times half_factor.
   double volume_mesh = 0, area_mesh = 0, volume_lattice = 0, area_lattice = 0;
+  // The largest section of the hull in the tank below the water level (the half hull's in a
+  // half tank), from the lattice sites (a site within dx/2 of the surface by its share inside),
+  // and the x of its layer: the blockage of the tank's section.
+  double section_max = 0, section_max_x = 0;
   double min_fluid_distance = 0; // smallest distance of a fluid particle to the hull [m]
   // Kernel sum sum_j W_ij V_j over fluid, buffer and ghost particles (with the mirror images
   // across a symmetry plane) for the fluid particles within 2h + dx of the hull and more than 2h
