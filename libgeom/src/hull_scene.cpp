@@ -309,16 +309,17 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
     for (long j = 0; j < ny; ++j)
       for (long i = 0; i < nx; ++i) {
         const double s = sd[cell(i, j, k)];
-        if (site(i, j, k)[2] < level)
+        const Point3 x = site(i, j, k);
+        const bool wet = x[2] < level;
+        if (wet)
           section[std::size_t(i)] += std::clamp(0.5 - s / dx, 0.0, 1.0) * dx * dx;
         // Wetted area: the sites of the slab |s| < dx/2 about the surface, dx^2 each (a slab
         // centred on the surface has no first-order curvature bias).
-        if (std::abs(s) < half && site(i, j, k)[2] < level)
+        if (std::abs(s) < half && wet)
           ++skin_wet;
         if (s >= 0)
           continue;
-        const Point3 x = site(i, j, k);
-        if (x[2] < level)
+        if (wet)
           ++inside_wet;
         const bool in_tank = x[0] > tank.min[0] && x[0] < tank.max[0] && x[1] > tank.min[1] &&
                              x[1] < tank.max[1] && x[2] > tank.min[2] && x[2] < tank.max[2];

@@ -487,9 +487,6 @@ TEST(KcsPrep, WritesParticlesReportAndHullPreview) {
   EXPECT_FALSE(fs::exists(dir / "out" / "snap_000000.h5"));
 }
 
-namespace {
-
-/// A bad mesh file must stop kcs-prep with `message`, a non-zero exit and no output.
 TEST(KcsPrep, ReportsTheBlockageAndTheFlowRegime) {
   // A sphere of radius 0.2 m centred on the waterline in a half tank 0.5 m wide and 0.6 m deep
   // with a uniform inflow: the quarter disc below the water, pi R^2 / 4 = 0.0314 m^2, blocks
@@ -525,6 +522,9 @@ TEST(KcsPrep, ReportsTheBlockageAndTheFlowRegime) {
   }
 }
 
+namespace {
+
+/// A bad mesh file must stop kcs-prep with `message`, a non-zero exit and no output.
 void expect_refused(const std::string &name, const std::string &file_name,
                     const std::function<void(const fs::path &)> &make, const std::string &message,
                     const std::string &extra = "") {
