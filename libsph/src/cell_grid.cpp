@@ -37,6 +37,19 @@ template <int D> std::size_t CellGrid<D>::cell_of(const std::array<Real, D> &x) 
   return c;
 }
 
+template <int D> std::uint32_t CellGrid<D>::order_in_cell(const std::array<Real, D> &x) const {
+  // Morton (Z-order) index of the point's sixteenth of the cell in each direction, x lowest.
+  std::uint32_t key = 0;
+  for (int d = 0; d < D; ++d) {
+    const double f = (double(x[d]) - lo_[d]) * inv_cell_;
+    const double s = std::clamp(std::floor(16.0 * (f - std::floor(f))), 0.0, 15.0);
+    const std::uint32_t k = std::isfinite(s) ? static_cast<std::uint32_t>(s) : 0u;
+    for (int bit = 0; bit < 4; ++bit)
+      key |= ((k >> bit) & 1u) << (bit * D + d);
+  }
+  return key;
+}
+
 template <int D> bool CellGrid<D>::inside(const std::array<Real, D> &x) const {
   for (int d = 0; d < D; ++d)
     if (!(x[d] >= lo_[d] && x[d] <= hi_[d]))
@@ -67,6 +80,28 @@ template <int D> void CellGrid<D>::sort(ParticleStore<D> &ps) {
   cell_start_[count_.size()] = acc;
   for (std::size_t i = 0; i < n; ++i)
     order_[count_[cell_of_particle(i)]++] = static_cast<std::uint32_t>(i);
+  // Within a cell, Z-order (ties by index): consecutive particles are close in space, so a
+  // SIMD block of pair candidates is compact and a pair loop can skip the blocks out of a
+  // particle's reach.
+  const std::ptrdiff_t nc = static_cast<std::ptrdiff_t>(count_.size());
+#pragma omp parallel for schedule(dynamic, 64)
+  for (std::ptrdiff_t c = 0; c < nc; ++c) {
+    const std::uint32_t b = cell_start_[c], e = cell_start_[c + 1];
+    if (e - b < 2)
+      continue;
+    thread_local std::vector<std::uint64_t> keyed;
+    keyed.clear();
+    for (std::uint32_t k = b; k < e; ++k) {
+      const std::uint32_t i = order_[k];
+      std::array<Real, D> x;
+      for (int d = 0; d < D; ++d)
+        x[d] = ps.pos[d][i];
+      keyed.push_back(std::uint64_t{order_in_cell(x)} << 32 | i);
+    }
+    std::sort(keyed.begin(), keyed.end());
+    for (std::uint32_t k = b; k < e; ++k)
+      order_[k] = static_cast<std::uint32_t>(keyed[k - b]);
+  }
   ps.permute(order_, tmp_);
   // Fluid-like particles per cell, as a prefix over cells.
   fluid_before_.resize(count_.size() + 1);
@@ -110,6 +145,16 @@ template <int D> int CellGrid<D>::neighbour_rows(std::size_t c, IndexRange *out)
   int m = 0;
   for_each_row(c, [&](std::size_t first, std::size_t end) {
     out[m++] = {cell_start_[first], cell_start_[end]};
+    return false;
+  });
+  return m;
+}
+
+template <int D> int CellGrid<D>::neighbour_cells(std::size_t c, IndexRange *out) const {
+  int m = 0;
+  for_each_row(c, [&](std::size_t first, std::size_t end) {
+    for (std::size_t k = first; k < end; ++k)
+      out[m++] = {cell_start_[k], cell_start_[k + 1]};
     return false;
   });
   return m;

@@ -1,7 +1,9 @@
 #include "sph/delta_sph.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <numbers>
 #include <type_traits>
@@ -53,15 +55,38 @@ template <int D> struct Sources {
 // Fields a pass copies into its pack.
 enum PackField : unsigned { pk_vel = 1, pk_grad = 2, pk_p = 4, pk_weights = 8 };
 
+/// One register of floats (8 with AVX2, 16 with AVX-512): the pair loops' SIMD block.
+using SimdReal = stdx::native_simd<Real>;
+
+/// Loads the SIMD block of `a` that starts at j.
+inline SimdReal load_block(const Real *a, std::ptrdiff_t j) {
+  return SimdReal(a + j, stdx::element_aligned);
+}
+
+/// For each byte of bits, the positions of its set bits in increasing order (then zeros).
+inline constexpr auto set_bit_offsets = [] {
+  std::array<std::array<std::uint8_t, 8>, 256> t{};
+  for (unsigned v = 0; v < 256; ++v) {
+    int m = 0;
+    for (std::uint8_t k = 0; k < 8; ++k)
+      if ((v >> k) & 1u)
+        t[v][m++] = k;
+  }
+  return t;
+}();
+
 /// Per-thread contiguous copy of a cell's pair candidates: the particles of the neighbour rows
-/// within the support of the box around the cell's particles, padded to a multiple of the SIMD
-/// width with far-away dummies (zero volume and weights). The pair loop is then one long
-/// branch-free SIMD loop per particle, with no remainder and, in 3D, 24 % fewer candidates than
-/// the 27 cells. The vectors only grow, so after the first steps no step allocates.
+/// within the support of the box around the cell's particles, padded to whole SIMD blocks with
+/// far-away dummies (zero volume and weights). Each block carries its bounding box; the cells
+/// are sorted by half-cell, so a block is compact and a particle runs its branch-free SIMD loop
+/// only over the blocks within its support (reach). The vectors only grow, so after the first
+/// steps no step allocates.
 template <int D> struct CandidatePack {
-  static constexpr std::size_t lanes = 16;
-  std::array<std::vector<Real>, D> x, u, g;
+  static constexpr std::size_t lanes = SimdReal::size();
+  std::array<std::vector<Real>, D> x, u, g, bmin, bmax;
   std::vector<Real> rho, p, vol, wf, wv;
+  std::vector<std::uint32_t> active;  // first candidate of each block in reach, from reach()
+  std::vector<std::uint8_t> in_reach; // work of reach()
   std::size_t n = 0;
 
   std::size_t size() const { return n; }
@@ -73,9 +98,51 @@ template <int D> struct CandidatePack {
       x[d].resize(cap);
       u[d].resize(cap);
       g[d].resize(cap);
+      bmin[d].resize(cap / lanes + 1);
+      bmax[d].resize(cap / lanes + 1);
     }
     for (auto *v : {&rho, &p, &vol, &wf, &wv})
       v->resize(cap);
+    active.resize(cap / lanes + 16);
+    in_reach.resize(cap / lanes + 16);
+  }
+
+  /// The blocks with a candidate within the support (r^2 < support2) of the point xi, as first
+  /// indices in `active`; returns their count. Blocks out of reach would add exact zeros.
+  std::uint32_t reach(const Real *xi, Real support2) {
+    const std::ptrdiff_t nb = static_cast<std::ptrdiff_t>(n / lanes);
+    const Real x0 = xi[0], x1 = xi[1], x2 = xi[D - 1];
+    const Real *__restrict l0 = bmin[0].data(), *__restrict l1 = bmin[1].data(),
+                           *__restrict l2 = bmin[D - 1].data();
+    const Real *__restrict h0 = bmax[0].data(), *__restrict h1 = bmax[1].data(),
+                           *__restrict h2 = bmax[D - 1].data();
+    std::uint8_t *__restrict in = in_reach.data();
+#pragma omp simd
+    for (std::ptrdiff_t b = 0; b < nb; ++b) {
+      const Real e0 = std::max(std::max(l0[b] - x0, x0 - h0[b]), Real(0));
+      const Real e1 = std::max(std::max(l1[b] - x1, x1 - h1[b]), Real(0));
+      Real e2 = e0 * e0 + e1 * e1;
+      if constexpr (D == 3) {
+        const Real e = std::max(std::max(l2[b] - x2, x2 - h2[b]), Real(0));
+        e2 += e * e;
+      }
+      in[b] = e2 < support2 ? 1 : 0;
+    }
+    for (std::ptrdiff_t b = nb; b < (nb + 7) / 8 * 8; ++b)
+      in[b] = 0;
+    // Compaction, 8 blocks at a time: the 8 flags as one byte of bits, and a table of the
+    // offsets of its set bits.
+    std::uint32_t m = 0;
+    for (std::ptrdiff_t b = 0; b < nb; b += 8) {
+      std::uint64_t flags;
+      std::memcpy(&flags, in + b, 8);
+      const unsigned bits = static_cast<unsigned>((flags * 0x0102040810204080ull) >> 56);
+      const std::uint8_t *off = set_bit_offsets[bits].data();
+      for (int k = 0; k < 8; ++k)
+        active[m + k] = static_cast<std::uint32_t>((b + off[k]) * std::ptrdiff_t(lanes));
+      m += static_cast<std::uint32_t>(std::popcount(bits));
+    }
+    return m;
   }
 
   /// Fills the pack from the rows with the j for which keep(j) holds and that lie within
@@ -122,14 +189,81 @@ template <int D> struct CandidatePack {
       }
     const std::size_t m = (n + lanes - 1) / lanes * lanes;
     reserve_for(m);
-    for (; n < m; ++n) {
-      for (int d = 0; d < D; ++d) {
-        x[d][n] = Real(1e18); // r^2 ~ 1e36 stays finite and outside the support
-        u[d][n] = g[d][n] = 0;
-      }
-      rho[n] = 1;
-      p[n] = vol[n] = wf[n] = wv[n] = 0;
+    for (; n < m; ++n)
+      put_dummy(n);
+    return static_cast<std::ptrdiff_t>(n);
+  }
+
+  /// A far-away candidate with zero volume and weights: it adds exact zeros.
+  void put_dummy(std::size_t k) {
+    for (int d = 0; d < D; ++d) {
+      x[d][k] = Real(1e18); // r^2 ~ 1e36 stays finite and outside the support
+      u[d][k] = g[d][k] = 0;
     }
+    rho[k] = 1;
+    p[k] = vol[k] = wf[k] = wv[k] = 0;
+  }
+
+  /// Fills the pack block by block: the particles of each neighbour cell in groups of `lanes`
+  /// consecutive ones (Z-order within the cell, so a group is compact in space), a group kept
+  /// whole when its box lies within `support2` of the box [lo, hi], a cell's last group padded
+  /// with dummies. Each block's box is kept for reach(). Returns the padded size.
+  template <unsigned Fields>
+  std::ptrdiff_t fill_blocks(const Sources<D> &src, const IndexRange *cells, int nc, const Real *lo,
+                             const Real *hi, Real support2) {
+    n = 0;
+    const bool near_plane = src.mirror && lo[1] - src.mirror_y < std::sqrt(support2);
+    for (int sweep = 0; sweep < (near_plane ? 2 : 1); ++sweep) {
+      // The mirror images: y -> 2 y0 - y, and the y components of velocity and gradient flip.
+      const Real sign = sweep == 0 ? Real(1) : Real(-1);
+      const Real shift = sweep == 0 ? Real(0) : Real(2) * src.mirror_y;
+      auto coord = [&](int d, std::uint32_t j) {
+        return d == 1 ? shift + sign * src.X[d][j] : src.X[d][j];
+      };
+      for (int c = 0; c < nc; ++c)
+        for (std::uint32_t g0 = cells[c].begin; g0 < cells[c].end; g0 += lanes) {
+          const std::uint32_t g1 = std::min<std::uint32_t>(g0 + lanes, cells[c].end);
+          Real gl[D], gh[D], dist2 = 0;
+          for (int d = 0; d < D; ++d) {
+            gl[d] = gh[d] = coord(d, g0);
+            for (std::uint32_t j = g0 + 1; j < g1; ++j) {
+              gl[d] = std::min(gl[d], coord(d, j));
+              gh[d] = std::max(gh[d], coord(d, j));
+            }
+            const Real e = std::max({gl[d] - hi[d], lo[d] - gh[d], Real(0)});
+            dist2 += e * e;
+          }
+          if (!(dist2 < support2))
+            continue;
+          reserve_for(n + 2 * lanes);
+          const std::size_t b = n / lanes;
+          for (int d = 0; d < D; ++d) {
+            bmin[d][b] = gl[d];
+            bmax[d][b] = gh[d];
+          }
+          for (std::uint32_t j = g0; j < g1; ++j, ++n) {
+            for (int d = 0; d < D; ++d) {
+              const Real sd = d == 1 ? sign : Real(1);
+              x[d][n] = coord(d, j);
+              if constexpr ((Fields & pk_vel) != 0)
+                u[d][n] = sd * src.U[d][j];
+              if constexpr ((Fields & pk_grad) != 0)
+                g[d][n] = sd * src.G[d][j];
+            }
+            rho[n] = src.rho[j];
+            vol[n] = src.mass[j] / src.rho[j];
+            if constexpr ((Fields & pk_p) != 0)
+              p[n] = src.p[j];
+            if constexpr ((Fields & pk_weights) != 0) {
+              wf[n] = src.wf[j];
+              wv[n] = src.wv[j];
+            }
+          }
+          for (; n % lanes != 0; ++n)
+            put_dummy(n);
+        }
+    }
+    reserve_for(n + lanes);
     return static_cast<std::ptrdiff_t>(n);
   }
 };
@@ -295,7 +429,7 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
   const Real *rho = ps.rho.data();
   const Real s2 = kernel.support2;
 
-  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *, int, std::size_t cell) {
     auto fluid_like = [&](std::uint32_t i) { return is_fluid_like(ps.kind[i]); };
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
       if (!fluid_like(i)) {
@@ -307,8 +441,9 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
     if (!particle_box(ps, cr, fluid_like, lo, hi))
       return;
     thread_local CandidatePack<D> pack;
-    const std::ptrdiff_t np =
-        pack.template fill<0>(src, rows, nr, lo, hi, s2, [](std::uint32_t) { return true; });
+    IndexRange cells[CellGrid<D>::neighbour_count];
+    const int nc = grid.neighbour_cells(cell, cells);
+    pack.template fill_blocks<0>(src, cells, nc, lo, hi, s2);
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
     const Real *__restrict rhoj = pack.rho.data(), *__restrict volj = pack.vol.data();
@@ -319,29 +454,44 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
         continue;
       const Real xi = src.X[0][i], yi = src.X[1][i], zi = D == 3 ? src.X[D - 1][i] : Real(0);
       const Real ri = rho[i];
-      Real bxx = 0, bxy = 0, bxz = 0, byy = 0, byz = 0, bzz = 0, gx = 0, gy = 0, gz = 0;
-#pragma omp simd reduction(+ : bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz)
-      for (std::ptrdiff_t j = 0; j < np; ++j) {
-        const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji = r_j - r_i
-        Real r2 = rx * rx + ry * ry, rz = 0;
+      const Real xa[3] = {xi, yi, zi};
+      const std::uint32_t na = pack.reach(xa, s2);
+      const std::uint32_t *__restrict act = pack.active.data();
+      using V = SimdReal;
+      V vxx = 0, vxy = 0, vxz = 0, vyy = 0, vyz = 0, vzz = 0, vgx = 0, vgy = 0, vgz = 0;
+      for (std::uint32_t b = 0; b < na; ++b) {
+        const std::ptrdiff_t j = act[b];
+        const V rx = load_block(x0, j) - xi, ry = load_block(x1, j) - yi; // r_ji = r_j - r_i
+        V r2 = rx * rx + ry * ry, rz = 0;
         if constexpr (D == 3) {
-          rz = x2[j] - zi;
+          rz = load_block(x2, j) - zi;
           r2 += rz * rz;
         }
-        const Real fv = k.F(r2) * volj[j]; // F V_j
-        // grad_i W_ij V_j = -r_ji F V_j
-        bxx -= fv * rx * rx;
-        bxy -= fv * rx * ry;
-        byy -= fv * ry * ry;
-        const Real dr = (rhoj[j] - ri) * fv;
-        gx -= dr * rx;
-        gy -= dr * ry;
+        // grad_i W_ij V_j = -r_ji F V_j: the sums below carry the sign at the end.
+        const V fv = k.F(r2) * load_block(volj, j); // F V_j
+        const V frx = fv * rx, fry = fv * ry;
+        vxx += frx * rx;
+        vxy += frx * ry;
+        vyy += fry * ry;
+        const V dr = load_block(rhoj, j) - ri;
+        vgx += dr * frx;
+        vgy += dr * fry;
         if constexpr (D == 3) {
-          bxz -= fv * rx * rz;
-          byz -= fv * ry * rz;
-          bzz -= fv * rz * rz;
-          gz -= dr * rz;
+          const V frz = fv * rz;
+          vxz += frx * rz;
+          vyz += fry * rz;
+          vzz += frz * rz;
+          vgz += dr * frz;
         }
+      }
+      const Real bxx = -stdx::reduce(vxx), bxy = -stdx::reduce(vxy), byy = -stdx::reduce(vyy);
+      const Real gx = -stdx::reduce(vgx), gy = -stdx::reduce(vgy);
+      Real bxz = 0, byz = 0, bzz = 0, gz = 0;
+      if constexpr (D == 3) {
+        bxz = -stdx::reduce(vxz);
+        byz = -stdx::reduce(vyz);
+        bzz = -stdx::reduce(vzz);
+        gz = -stdx::reduce(vgz);
       }
       double lam;
       if constexpr (D == 2) {
@@ -516,7 +666,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Eq6Rule eq6(phy, ps);
 
-  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *, int, std::size_t cell) {
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
         // Ghosts are fixed; buffer particles have frozen rates (Section 2.3).
@@ -531,8 +681,9 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
     if (!particle_box(ps, cr, is_fluid, lo, hi))
       return;
     thread_local CandidatePack<D> pack;
-    const std::ptrdiff_t np = pack.template fill<pk_vel | pk_grad | pk_p | pk_weights>(
-        src, rows, nr, lo, hi, s2, [](std::uint32_t) { return true; });
+    IndexRange cells[CellGrid<D>::neighbour_count];
+    const int nc = grid.neighbour_cells(cell, cells);
+    pack.template fill_blocks<pk_vel | pk_grad | pk_p | pk_weights>(src, cells, nc, lo, hi, s2);
 
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
@@ -553,62 +704,74 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
       const Real uxi = U[0][i], uyi = U[1][i], uzi = D == 3 ? U[D - 1][i] : Real(0);
       const Real gxi = G[0][i], gyi = G[1][i], gzi = D == 3 ? G[D - 1][i] : Real(0);
       const Real ri = rho[i], pi_ = p[i];
+      const Real xa[3] = {xi, yi, zi};
+      const std::uint32_t na = pack.reach(xa, s2);
+      const std::uint32_t *__restrict act = pack.active.data();
+      using V = SimdReal;
+      // Sums: the density rate (continuity and diffusion), the pressure and artificial
+      // viscosity force, and the Morris viscous force.
+      V drho = 0, fx = 0, fy = 0, fz = 0, lx = 0, ly = 0, lz = 0;
+      auto pair_sums = [&](auto clip) {
+        for (std::uint32_t b = 0; b < na; ++b) {
+          const std::ptrdiff_t j = act[b];
+          const V rx = load_block(x0, j) - xi, ry = load_block(x1, j) - yi; // r_ji
+          V r2 = rx * rx + ry * ry, rz = 0;
+          if constexpr (D == 3) {
+            rz = load_block(x2, j) - zi;
+            r2 += rz * rz;
+          }
+          const V fv = k.F(r2) * load_block(volj, j); // F V_j
+          const V wfj = load_block(wfj_, j);
+          const V ux = load_block(u0, j), uy = load_block(u1, j);
+          V uj_r = ux * rx + uy * ry, ui_r = uxi * rx + uyi * ry;
+          // Density diffusion pi_ij (Eq. 4): (g_i + g_j) . r_ji.
+          V gr = (gxi + load_block(g0, j)) * rx + (gyi + load_block(g1, j)) * ry;
+          V uz = 0;
+          if constexpr (D == 3) {
+            uz = load_block(u2, j);
+            uj_r += uz * rz;
+            ui_r += uzi * rz;
+            gr += (gzi + load_block(g2, j)) * rz;
+          }
+          // Continuity, -rho_i (u_j - u_i) . grad_i W V_j with the ghost's wall velocity 0,
+          // and the density diffusion of Eq. 4 between fluid particles.
+          const V rj = load_block(rhoj, j);
+          drho += (ri * (wfj * uj_r - ui_r) - diff_coef * (Real(2) * (rj - ri) - gr) * wfj) * fv;
+          // Pressure, Eq. 3; between a free-surface particle and a ghost, Eq. 6 drops a
+          // negative pressure sum.
+          V psum = pi_ + load_block(pj, j);
+          if constexpr (decltype(clip)::value)
+            stdx::where(psum < Real(0) && wfj < Real(0.5), psum) = Real(0);
+          // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
+          const V wv = load_block(wvj, j);
+          const V visc = (uj_r - ui_r) / (r2 + eta2_l) * wv;
+          const V kf = (psum - visc_coef * visc) * fv;
+          fx += kf * rx;
+          fy += kf * ry;
+          if constexpr (D == 3)
+            fz += kf * rz;
+          if constexpr (Laminar) {
+            // F V_j (rho_i + rho_j) r^2 / (r^2 + eta^2), times u_j - u_i below.
+            const V kl = fv * (ri + rj) * r2 / (r2 + eta2_l) * wv;
+            lx += kl * (ux - uxi);
+            ly += kl * (uy - uyi);
+            if constexpr (D == 3)
+              lz += kl * (uz - uzi);
+          }
+        }
+      };
       // Eq. 6 acts between a free-surface fluid particle and a ghost particle (every fluid
       // particle when walls carry no tension).
-      const Real surf = eq6.clips(i) ? Real(1) : Real(0);
-      Real cont = 0, diff = 0, px = 0, py = 0, pz = 0, vx = 0, vy = 0, vz = 0;
-      Real lx = 0, ly = 0, lz = 0; // Morris viscous sums
-#pragma omp simd reduction(+ : cont, diff, px, py, pz, vx, vy, vz, lx, ly, lz)
-      for (std::ptrdiff_t j = 0; j < np; ++j) {
-        const Real rx = x0[j] - xi, ry = x1[j] - yi; // r_ji
-        Real r2 = rx * rx + ry * ry, rz = 0;
-        if constexpr (D == 3) {
-          rz = x2[j] - zi;
-          r2 += rz * rz;
-        }
-        const Real fv = k.F(r2) * volj[j]; // F V_j
-        const Real wfj = wfj_[j];
-        // Continuity: -rho_i sum (u_j - u_i) . grad_i W V_j; ghosts carry the wall velocity 0.
-        Real du = (u0[j] * wfj - uxi) * rx + (u1[j] * wfj - uyi) * ry;
-        // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
-        Real dv = (u0[j] - uxi) * rx + (u1[j] - uyi) * ry;
-        // Density diffusion pi_ij (Eq. 4), between fluid particles.
-        Real gr = (gxi + g0[j]) * rx + (gyi + g1[j]) * ry;
-        if constexpr (D == 3) {
-          du += (u2[j] * wfj - uzi) * rz;
-          dv += (u2[j] - uzi) * rz;
-          gr += (gzi + g2[j]) * rz;
-        }
-        cont += du * fv;
-        diff += (Real(2) * (rhoj[j] - ri) - gr) * fv * wfj;
-        // Pressure, Eq. 3 with the negative-pressure treatment of Eq. 6.
-        Real psum = pi_ + pj[j];
-        psum = (psum < Real(0) && surf * (Real(1) - wfj) > Real(0)) ? Real(0) : psum;
-        const Real visc = dv / (r2 + eta2_l) * wvj[j];
-        const Real kp = psum * fv, kv = visc * fv;
-        px += kp * rx;
-        py += kp * ry;
-        vx += kv * rx;
-        vy += kv * ry;
-        if constexpr (D == 3) {
-          pz += kp * rz;
-          vz += kv * rz;
-        }
-        if constexpr (Laminar) {
-          // F V_j (rho_i + rho_j) r^2 / (r^2 + eta^2), times u_j - u_i below.
-          const Real kl = fv * (ri + rhoj[j]) * r2 / (r2 + eta2_l) * wvj[j];
-          lx += kl * (u0[j] - uxi);
-          ly += kl * (u1[j] - uyi);
-          if constexpr (D == 3)
-            lz += kl * (u2[j] - uzi);
-        }
-      }
+      if (eq6.clips(i))
+        pair_sums(std::true_type{});
+      else
+        pair_sums(std::false_type{});
       const Real inv_rho = Real(1) / ri;
-      ps.drho[i] = ri * cont - diff_coef * diff;
-      ps.acc[0][i] = (px - visc_coef * vx - nu * lx) * inv_rho + gx;
-      ps.acc[1][i] = (py - visc_coef * vy - nu * ly) * inv_rho + gy;
+      ps.drho[i] = stdx::reduce(drho);
+      ps.acc[0][i] = (stdx::reduce(fx) - nu * stdx::reduce(lx)) * inv_rho + gx;
+      ps.acc[1][i] = (stdx::reduce(fy) - nu * stdx::reduce(ly)) * inv_rho + gy;
       if constexpr (D == 3)
-        ps.acc[2][i] = (pz - visc_coef * vz - nu * lz) * inv_rho + gz;
+        ps.acc[2][i] = (stdx::reduce(fz) - nu * stdx::reduce(lz)) * inv_rho + gz;
     }
   });
 

@@ -1,6 +1,6 @@
 // The cell-linked list: neighbour search against brute force (including particles outside the
-// grid box, which are clamped into the edge cells), stable and deterministic sorting, and
-// consistent permutation of every state field.
+// grid box, which are clamped into the edge cells), deterministic sorting (by cell, then Z-order
+// within a cell, ties kept in order), and consistent permutation of every state field.
 #include "sph/cell_grid.hpp"
 
 #include <gtest/gtest.h>
@@ -127,9 +127,14 @@ template <int D> void check_neighbours(std::size_t n, std::size_t outside, unsig
       for (int d = 0; d < D; ++d)
         x[d] = ps.pos[d][i];
       EXPECT_EQ(grid.cell_of(x), c);
-      // Stable: within a cell the original (id) order is kept.
+      // Within a cell: Z-order of the sixteenths, ties in the original (id) order.
       if (i > r.begin) {
-        EXPECT_LT(ps.id[i - 1], ps.id[i]);
+        std::array<Real, D> xp;
+        for (int d = 0; d < D; ++d)
+          xp[d] = ps.pos[d][i - 1];
+        const std::uint32_t kp = grid.order_in_cell(xp), k = grid.order_in_cell(x);
+        EXPECT_TRUE(kp < k || (kp == k && ps.id[i - 1] < ps.id[i]))
+            << "cell " << c << ", keys " << kp << ", " << k;
       }
     }
   }
@@ -149,6 +154,18 @@ template <int D> void check_neighbours(std::size_t n, std::size_t outside, unsig
     IndexRange rows[CellGrid<D>::rows];
     const int nr = grid.neighbour_rows(grid.cell_of(x), rows);
     ASSERT_LE(nr, CellGrid<D>::rows);
+    // The neighbour cells, one range each, tile the rows in order.
+    IndexRange cells[CellGrid<D>::neighbour_count];
+    const int nc = grid.neighbour_cells(grid.cell_of(x), cells);
+    ASSERT_LE(nc, CellGrid<D>::neighbour_count);
+    ASSERT_EQ(nc, nr * (nc / nr));
+    for (int r = 0, c = 0; r < nr; ++r) {
+      EXPECT_EQ(cells[c].begin, rows[r].begin);
+      for (const int c_end = c + nc / nr; c + 1 < c_end; ++c)
+        EXPECT_EQ(cells[c].end, cells[c + 1].begin);
+      EXPECT_EQ(cells[c].end, rows[r].end);
+      ++c;
+    }
     for (int r = 0; r < nr; ++r)
       for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
         EXPECT_TRUE(found.insert(j).second) << "j = " << j << " in two rows";
@@ -222,7 +239,8 @@ template <int D> void check_sort_deterministic() {
     EXPECT_EQ(ga.cell(c).begin, gb.cell(c).begin);
     EXPECT_EQ(ga.cell(c).end, gb.cell(c).end);
   }
-  // Sorting from a shuffled start gives the same cells and, within a cell, id order.
+  // Sorting from a shuffled start gives the same cells and, within a cell, the same Z-order;
+  // particles with the same key keep their order of the start (there: reversed ids).
   ParticleStore<D> s = a;
   std::vector<std::uint32_t> perm(s.size());
   for (std::size_t i = 0; i < perm.size(); ++i)
@@ -233,9 +251,23 @@ template <int D> void check_sort_deterministic() {
   for (std::size_t c = 0; c < ga.cell_count(); ++c) {
     ASSERT_EQ(ga.cell(c).begin, gb.cell(c).begin);
     ASSERT_EQ(ga.cell(c).end, gb.cell(c).end);
+    auto keyed = [](const ParticleStore<D> &ps, const CellGrid<D> &g, IndexRange r, bool desc) {
+      std::vector<std::pair<std::uint32_t, std::int64_t>> v;
+      for (std::uint32_t i = r.begin; i < r.end; ++i) {
+        std::array<Real, D> x;
+        for (int d = 0; d < D; ++d)
+          x[d] = ps.pos[d][i];
+        v.emplace_back(g.order_in_cell(x), desc ? -std::int64_t(ps.id[i]) : ps.id[i]);
+      }
+      return v;
+    };
+    const auto ka = keyed(a, ga, ga.cell(c), false), ks = keyed(s, gb, gb.cell(c), true);
+    EXPECT_TRUE(std::is_sorted(ka.begin(), ka.end())) << "cell " << c;
+    EXPECT_TRUE(std::is_sorted(ks.begin(), ks.end())) << "cell " << c;
     std::vector<std::uint32_t> ia(a.id.begin() + ga.cell(c).begin, a.id.begin() + ga.cell(c).end);
     std::vector<std::uint32_t> is(s.id.begin() + gb.cell(c).begin, s.id.begin() + gb.cell(c).end);
-    std::reverse(is.begin(), is.end()); // the shuffled input had reversed id order
+    std::sort(ia.begin(), ia.end());
+    std::sort(is.begin(), is.end());
     EXPECT_EQ(ia, is) << "cell " << c;
   }
 }

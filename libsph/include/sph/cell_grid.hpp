@@ -1,4 +1,5 @@
-// Cell-linked list with particles sorted by cell (counting sort, x fastest).
+// Cell-linked list with particles sorted by cell (counting sort, x fastest), and within a cell
+// in Z-order.
 //
 // The cell size is the kernel support 2h. After sorting, the cells adjacent in x are one
 // contiguous index range, so a particle's neighbours lie in 3 ranges in 2D and 9 in 3D.
@@ -18,7 +19,8 @@ struct IndexRange {
 
 template <int D> class CellGrid {
 public:
-  static constexpr int rows = D == 2 ? 3 : 9; // neighbour rows per cell
+  static constexpr int rows = D == 2 ? 3 : 9;             // neighbour rows per cell
+  static constexpr int neighbour_count = D == 2 ? 9 : 27; // neighbour cells per cell
 
   /// Box [lo, hi] covered by cells of size `cell`; particles outside fall in the edge cells.
   void setup(const std::array<double, D> &lo, const std::array<double, D> &hi, double cell);
@@ -36,8 +38,14 @@ public:
   /// The neighbour rows of cell c (x-adjacent cells merged into one range each).
   int neighbour_rows(std::size_t c, IndexRange *out) const;
 
+  /// The neighbour cells of cell c (c included), one range each, in row order.
+  int neighbour_cells(std::size_t c, IndexRange *out) const;
+
   /// Cell of a point (clamped to the grid).
   std::size_t cell_of(const std::array<Real, D> &x) const;
+  /// A point's place in the order within its cell: the Z-order index of its sixteenth of the
+  /// cell in each direction.
+  std::uint32_t order_in_cell(const std::array<Real, D> &x) const;
 
   /// True when a fluid-like (non-ghost) particle lies in the neighbour rows of cell c; counted
   /// per cell at each sort.

@@ -2,14 +2,31 @@
 //   W(q) = a_D (1 - q/2)^4 (2q + 1),  q = r/h <= 2,  a_2 = 7/(4 pi h^2),  a_3 = 21/(16 pi h^3)
 //   grad_i W_ij = (r_i - r_j) F(q),   F(q) = -5 a_D / h^2 (1 - q/2)^3
 // Writing the gradient as (r_i - r_j) F keeps the pair loops free of a division by r.
+// W and F take a float or a SIMD block of floats (std::experimental::simd), so that the scalar
+// and the SIMD pair loops evaluate the same formula.
 #pragma once
 
 #include <cmath>
+#include <experimental/simd>
 #include <numbers>
 
 #include "sph/particles.hpp"
 
 namespace sph {
+
+namespace stdx = std::experimental;
+
+namespace kernel_detail {
+[[gnu::always_inline]] inline Real select(bool m, Real a, Real b) {
+  return m ? a : b;
+}
+template <class T, class A>
+[[gnu::always_inline]] inline stdx::simd<T, A> select(typename stdx::simd<T, A>::mask_type m,
+                                                      stdx::simd<T, A> a, stdx::simd<T, A> b) {
+  stdx::where(!m, a) = b;
+  return a;
+}
+} // namespace kernel_detail
 
 template <int D> struct WendlandC2 {
   Real h, inv_h, support, support2, a, f;
@@ -26,17 +43,23 @@ template <int D> struct WendlandC2 {
   }
 
   /// W as a function of r^2 (zero outside the support).
-  Real W(Real r2) const {
-    const Real q = std::sqrt(r2) * inv_h;
-    const Real t = Real(1) - Real(0.5) * q;
-    return r2 < support2 ? a * t * t * t * t * (Real(2) * q + Real(1)) : Real(0);
+  template <class T> T W_of(T r2) const {
+    using std::sqrt;
+    const T q = sqrt(r2) * inv_h;
+    const T t = Real(1) - Real(0.5) * q;
+    return kernel_detail::select(r2 < support2, a * t * t * t * t * (Real(2) * q + Real(1)), T(0));
   }
   /// F of grad_i W_ij = (r_i - r_j) F, as a function of r^2 (zero outside the support).
-  Real F(Real r2) const {
-    const Real q = std::sqrt(r2) * inv_h;
-    const Real t = Real(1) - Real(0.5) * q;
-    return r2 < support2 ? f * t * t * t : Real(0);
+  template <class T> T F_of(T r2) const {
+    using std::sqrt;
+    const T q = sqrt(r2) * inv_h;
+    const T t = Real(1) - Real(0.5) * q;
+    return kernel_detail::select(r2 < support2, f * t * t * t, T(0));
   }
+  Real W(Real r2) const { return W_of(r2); }
+  Real F(Real r2) const { return F_of(r2); }
+  template <class A> stdx::simd<Real, A> W(stdx::simd<Real, A> r2) const { return W_of(r2); }
+  template <class A> stdx::simd<Real, A> F(stdx::simd<Real, A> r2) const { return F_of(r2); }
 };
 
 } // namespace sph
