@@ -75,18 +75,23 @@ inline constexpr auto set_bit_offsets = [] {
   return t;
 }();
 
-/// Per-thread contiguous copy of a cell's pair candidates: the particles of the neighbour rows
-/// within the support of the box around the cell's particles, padded to whole SIMD blocks with
-/// far-away dummies (zero volume and weights). Each block carries its bounding box; the cells
-/// are sorted by half-cell, so a block is compact and a particle runs its branch-free SIMD loop
-/// only over the blocks within its support (reach). The vectors only grow, so after the first
-/// steps no step allocates.
+/// Per-thread contiguous copy of a cell's pair candidates, padded to whole SIMD blocks with
+/// far-away dummies (zero volume and weights), so that a pair loop is branch-free SIMD with no
+/// remainder. Two ways to fill it:
+/// - fill(): the particles of the neighbour rows for which keep(j) holds and that lie within the
+///   support of the box around the cell's particles (the ghost pass, which keeps fluid only);
+/// - fill_blocks(): whole groups of consecutive particles of each neighbour cell, one SIMD block
+///   each, with their bounding boxes. The cells are in Z-order, so a group is compact, and
+///   reach() lists the blocks within a particle's support: the loop skips the rest (in the 3D
+///   dam break at h = 2 dx, 1.7 SIMD lanes per pair within the support, against 3.6 for fill()).
+/// The vectors only grow, so after the first steps no step allocates.
 template <int D> struct CandidatePack {
   static constexpr std::size_t lanes = SimdReal::size();
   std::array<std::vector<Real>, D> x, u, g, bmin, bmax;
   std::vector<Real> rho, p, vol, wf, wv;
-  std::vector<std::uint32_t> active;  // first candidate of each block in reach, from reach()
+  std::vector<std::uint32_t> active;  // first candidate of each block a particle runs over
   std::vector<std::uint8_t> in_reach; // work of reach()
+  std::uint32_t all_blocks = 0;       // the pack's blocks (without culling)
   std::size_t n = 0;
 
   std::size_t size() const { return n; }
@@ -192,6 +197,30 @@ template <int D> struct CandidatePack {
     for (; n < m; ++n)
       put_dummy(n);
     return static_cast<std::ptrdiff_t>(n);
+  }
+
+  bool cull = false; // from the grid (CellGrid::block_culling), at each prepare()
+
+  /// Fills the pack for the cell (cull: fill_blocks(), else fill() with every candidate kept).
+  template <unsigned Fields>
+  void prepare(const Sources<D> &src, const CellGrid<D> &grid, std::size_t cell,
+               const IndexRange *rows, int nr, const Real *lo, const Real *hi, Real support2) {
+    cull = grid.block_culling();
+    if (cull) {
+      IndexRange cells[CellGrid<D>::neighbour_count];
+      const int nc = grid.neighbour_cells(cell, cells);
+      fill_blocks<Fields>(src, cells, nc, lo, hi, support2);
+    } else {
+      fill<Fields>(src, rows, nr, lo, hi, support2, [](std::uint32_t) { return true; });
+      all_blocks = static_cast<std::uint32_t>(n / lanes);
+      for (std::uint32_t b = 0; b < all_blocks; ++b)
+        active[b] = b * static_cast<std::uint32_t>(lanes);
+    }
+  }
+
+  /// The blocks a particle at xi runs over, as first indices in `active`; returns their count.
+  std::uint32_t blocks_for(const Real *xi, Real support2) {
+    return cull ? reach(xi, support2) : all_blocks;
   }
 
   /// A far-away candidate with zero volume and weights: it adds exact zeros.
@@ -429,7 +458,7 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
   const Real *rho = ps.rho.data();
   const Real s2 = kernel.support2;
 
-  for_each_cell(grid, [&](IndexRange cr, const IndexRange *, int, std::size_t cell) {
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr, std::size_t cell) {
     auto fluid_like = [&](std::uint32_t i) { return is_fluid_like(ps.kind[i]); };
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
       if (!fluid_like(i)) {
@@ -441,9 +470,7 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
     if (!particle_box(ps, cr, fluid_like, lo, hi))
       return;
     thread_local CandidatePack<D> pack;
-    IndexRange cells[CellGrid<D>::neighbour_count];
-    const int nc = grid.neighbour_cells(cell, cells);
-    pack.template fill_blocks<0>(src, cells, nc, lo, hi, s2);
+    pack.template prepare<0>(src, grid, cell, rows, nr, lo, hi, s2);
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
     const Real *__restrict rhoj = pack.rho.data(), *__restrict volj = pack.vol.data();
@@ -455,7 +482,7 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
       const Real xi = src.X[0][i], yi = src.X[1][i], zi = D == 3 ? src.X[D - 1][i] : Real(0);
       const Real ri = rho[i];
       const Real xa[3] = {xi, yi, zi};
-      const std::uint32_t na = pack.reach(xa, s2);
+      const std::uint32_t na = pack.blocks_for(xa, s2);
       const std::uint32_t *__restrict act = pack.active.data();
       using V = SimdReal;
       V vxx = 0, vxy = 0, vxz = 0, vyy = 0, vyz = 0, vzz = 0, vgx = 0, vgy = 0, vgz = 0;
@@ -666,7 +693,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Eq6Rule eq6(phy, ps);
 
-  for_each_cell(grid, [&](IndexRange cr, const IndexRange *, int, std::size_t cell) {
+  for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr, std::size_t cell) {
     for (std::uint32_t i = cr.begin; i < cr.end; ++i)
       if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid)) {
         // Ghosts are fixed; buffer particles have frozen rates (Section 2.3).
@@ -681,9 +708,8 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
     if (!particle_box(ps, cr, is_fluid, lo, hi))
       return;
     thread_local CandidatePack<D> pack;
-    IndexRange cells[CellGrid<D>::neighbour_count];
-    const int nc = grid.neighbour_cells(cell, cells);
-    pack.template fill_blocks<pk_vel | pk_grad | pk_p | pk_weights>(src, cells, nc, lo, hi, s2);
+    pack.template prepare<pk_vel | pk_grad | pk_p | pk_weights>(src, grid, cell, rows, nr, lo, hi,
+                                                                s2);
 
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
@@ -705,7 +731,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
       const Real gxi = G[0][i], gyi = G[1][i], gzi = D == 3 ? G[D - 1][i] : Real(0);
       const Real ri = rho[i], pi_ = p[i];
       const Real xa[3] = {xi, yi, zi};
-      const std::uint32_t na = pack.reach(xa, s2);
+      const std::uint32_t na = pack.blocks_for(xa, s2);
       const std::uint32_t *__restrict act = pack.active.data();
       using V = SimdReal;
       // Sums: the density rate (continuity and diffusion), the pressure and artificial
@@ -802,6 +828,34 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
                     : continuity_momentum_pass<D, false>(ps, grid, kernel, phy);
 }
 
+template <int D>
+PairWork force_pass_work(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                         const WendlandC2<D> &kernel) {
+  const Sources<D> src(ps, grid);
+  PairWork w;
+  CandidatePack<D> pack;
+  for (std::size_t c = 0; c < grid.cell_count(); ++c) {
+    const IndexRange cr = grid.cell(c);
+    auto is_fluid = [&](std::uint32_t i) {
+      return ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid);
+    };
+    Real lo[D], hi[D];
+    if (cr.begin == cr.end || !particle_box(ps, cr, is_fluid, lo, hi))
+      continue;
+    IndexRange rows[CellGrid<D>::rows];
+    const int nr = grid.neighbour_rows(c, rows);
+    pack.template prepare<0>(src, grid, c, rows, nr, lo, hi, kernel.support2);
+    for (std::uint32_t i = cr.begin; i < cr.end; ++i) {
+      if (!is_fluid(i))
+        continue;
+      const Real xa[3] = {ps.pos[0][i], ps.pos[1][i], ps.pos[D - 1][i]};
+      w.lanes += std::uint64_t{pack.blocks_for(xa, kernel.support2)} * CandidatePack<D>::lanes;
+      w.blocks_tested += pack.size() / CandidatePack<D>::lanes;
+    }
+  }
+  return w;
+}
+
 #define SPH_INSTANTIATE(D)                                                                         \
   template void equation_of_state<D>(ParticleStore<D> &, const Physics &);                         \
   template void pair_weights<D>(ParticleStore<D> &, const std::vector<bool> &);                    \
@@ -813,7 +867,9 @@ RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
                                                  const WendlandC2<D> &, std::size_t);              \
   template void free_surface<D>(ParticleStore<D> &, const CellGrid<D> &, const WendlandC2<D> &);   \
   template RateBounds continuity_momentum<D>(ParticleStore<D> &, const CellGrid<D> &,              \
-                                             const WendlandC2<D> &, const Physics &);
+                                             const WendlandC2<D> &, const Physics &);              \
+  template PairWork force_pass_work<D>(const ParticleStore<D> &, const CellGrid<D> &,              \
+                                       const WendlandC2<D> &);
 SPH_INSTANTIATE(2)
 SPH_INSTANTIATE(3)
 #undef SPH_INSTANTIATE

@@ -93,6 +93,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   }
   hi[D - 1] += 0.5 * (hi[D - 1] - lo[D - 1]);
   grid_.setup(lo, hi, cell);
+  grid_.set_block_culling(block_culling_pays(D, c.h_over_dx));
   if (D == 3 && c.tank && c.tank->symmetry_min_y) {
     feat_.symmetry_plane = true;
     grid_.set_symmetry_plane(Real(c.tank->min[1]));
@@ -109,6 +110,8 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
     reflected_ =
         static_cast<std::uint64_t>(counters.count("reflected") ? counters.at("reflected") : 0.0);
   }
+  droplets_ =
+      static_cast<std::uint64_t>(counters.count("droplets") ? counters.at("droplets") : 0.0);
   if (c.open_boundary) {
     feat_.open_boundary = true;
     ob_.emplace(c, ps_, counters);
@@ -132,6 +135,8 @@ template <int D> std::map<std::string, double> Solver<D>::counters() const {
     m = {{"lost", double(lost_)}, {"mass_lost", mass_lost_}};
   if (feat_.wall_guard)
     m["reflected"] = double(reflected_);
+  if (droplets_ > 0)
+    m["droplets"] = double(droplets_);
   return m;
 }
 
@@ -396,6 +401,33 @@ template <int D> void Solver<D>::check_finite() const {
   }
 }
 
+// True when no fluid-like particle but i (nor a mirror image) lies within the kernel support of
+// particle i. The cells are those of the step's start; a particle moves far less than a cell in
+// a step, so the 3^D cells around i hold every particle within its support.
+template <int D> bool Solver<D>::lone(std::size_t i) const {
+  std::array<Real, D> xi;
+  for (int d = 0; d < D; ++d)
+    xi[d] = ps_.pos[d][i];
+  IndexRange rows[CellGrid<D>::rows];
+  const int nr = grid_.neighbour_rows_of_point(xi, rows);
+  const bool mirror = D == 3 && grid_.has_symmetry_plane();
+  for (int sweep = 0; sweep < (mirror ? 2 : 1); ++sweep)
+    for (int r = 0; r < nr; ++r)
+      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+        if ((j == i && sweep == 0) || ps_.kind[j] == static_cast<std::uint8_t>(Kind::ghost))
+          continue;
+        Real r2 = 0;
+        for (int d = 0; d < D; ++d) {
+          const Real xj = sweep == 1 && d == 1 ? Real(2) * grid_.symmetry_plane() - ps_.pos[d][j]
+                                               : ps_.pos[d][j];
+          r2 += (xj - xi[d]) * (xj - xi[d]);
+        }
+        if (r2 < kernel_.support2)
+          return false;
+      }
+  return true;
+}
+
 // Blow-up detection at the end of a step: a non-finite value, |rho/rho0 - 1| above
 // numerics.blowup_density or a speed above numerics.blowup_speed c0 in a fluid-like particle. The
 // store goes back to the step's start (the last good state, kept by both integrators) and the
@@ -421,7 +453,33 @@ template <int D> void Solver<D>::check_step(double t_start) {
   }
   if (bad == n)
     return;
-  const std::size_t i = bad;
+  // A lone droplet, a fluid-like particle with no other fluid-like particle within its support,
+  // is not the water blowing up: its density follows only the ghosts it leaves (a particle
+  // running up past the top of a wall decompresses), and its pressure acts on no water. When
+  // that density leaves the band, it is set back to rho0 (a droplet at the ambient pressure) and
+  // counted; a speed or non-finite value is still a blow-up, as is any particle with water near.
+  std::size_t first_bad = n;
+  for (std::size_t i = bad; i < n && first_bad == n; ++i) {
+    if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
+      continue;
+    double u2 = 0;
+    bool finite = std::isfinite(ps_.rho[i]);
+    for (int d = 0; d < D; ++d) {
+      u2 += double(ps_.vel[d][i]) * ps_.vel[d][i];
+      finite = finite && std::isfinite(ps_.pos[d][i]);
+    }
+    if (finite && u2 < double(v2max) && ps_.rho[i] > rlo && ps_.rho[i] < rhi)
+      continue;
+    if (finite && u2 < double(v2max) && lone(i)) {
+      ps_.rho[i] = Real(phy_.rho0);
+      ++droplets_;
+    } else {
+      first_bad = i;
+    }
+  }
+  if (first_bad == n)
+    return;
+  const std::size_t i = first_bad;
   std::ostringstream os;
   os << blowup_at(i);
   double u2 = 0;

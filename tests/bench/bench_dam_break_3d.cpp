@@ -162,6 +162,8 @@ void BM_ForcePass(benchmark::State &state) {
   solver.advance(no_limit); // sets the grid, the pair weights, the density gradient, the surface
   const std::uint64_t pairs = solver.count_pairs();
   const std::uint64_t candidates = count_candidates(solver);
+  const sph::PairWork work =
+      sph::force_pass_work(solver.particles(), solver.grid(), solver.kernel());
   auto &ps = solver.particles();
   for (auto _ : state) {
     sph::RateBounds rb =
@@ -173,7 +175,11 @@ void BM_ForcePass(benchmark::State &state) {
   state.counters["pairs/s"] = Counter(double(pairs) * it, Counter::kIsRate);
   state.counters["fluid/s"] = Counter(double(solver.fluid_count()) * it, Counter::kIsRate);
   state.counters["pairs/fluid"] = double(pairs) / double(solver.fluid_count());
+  // Pairs within the support over the candidates of the 27 cells, and over the SIMD lanes the
+  // pair loop evaluates (the blocks in reach).
   state.counters["in_support"] = double(pairs) / double(candidates);
+  state.counters["lanes/pair"] = double(work.lanes) / double(pairs);
+  state.counters["blocks_tested/fluid"] = double(work.blocks_tested) / double(solver.fluid_count());
   memory_counters(state, s);
 }
 BENCHMARK(BM_ForcePass)

@@ -1440,6 +1440,48 @@ TEST(BlowUp, NamesTheParticleAndKeepsTheStateBeforeTheStep) {
 
 // run_case writes the last good state beside the series when a step blows up, and a run resumed
 // from it continues.
+// A lone droplet (no water within its support) whose density left the band is set back to rho0
+// and counted; the same density in a particle in the water is a blow-up.
+TEST(BlowUp, LoneDropletIsSetBackWaterIsABlowUp) {
+  OneThread one;
+  for (const bool lone : {true, false}) {
+    const sph::Case c = make_case(dam_scene());
+    Solver<2> solver(c, geom::fill_box_scene<2>(c, nullptr));
+    run_steps(solver, 3);
+    ParticleStore<2> &ps = const_cast<ParticleStore<2> &>(solver.particles());
+    std::size_t i = 0;
+    while (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+      ++i;
+    const auto id = ps.id[i];
+    if (lone) { // above the column, 0.1 m from the walls and the water (support 0.026 m)
+      ps.pos[0][i] = Real(0.5);
+      ps.pos[1][i] = Real(0.5);
+    }
+    ps.rho[i] = Real(0.4 * c.density);
+    if (lone) {
+      solver.advance(1e9);
+      std::size_t k = 0;
+      while (solver.particles().id[k] != id)
+        ++k;
+      EXPECT_EQ(solver.particles().rho[k], Real(c.density));
+      EXPECT_EQ(solver.droplets_reset(), 1u);
+      EXPECT_EQ(solver.counters().at("droplets"), 1.0);
+      // A restart carries the count on.
+      Solver<2> resumed(c, solver.particles(), solver.time(), solver.step(), solver.counters());
+      EXPECT_EQ(resumed.droplets_reset(), 1u);
+    } else {
+      try {
+        solver.advance(1e9);
+        ADD_FAILURE() << "no BlowUpError";
+      } catch (const sph::BlowUpError &e) {
+        const std::string msg = e.what();
+        EXPECT_NE(msg.find("numerics.blowup_density"), std::string::npos) << msg;
+      }
+      EXPECT_EQ(solver.droplets_reset(), 0u);
+    }
+  }
+}
+
 TEST(BlowUp, RunCaseWritesTheLastGoodState) {
   const OneThread one_thread;
   TempDir tmp;

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -16,6 +17,15 @@ namespace sph {
 struct IndexRange {
   std::uint32_t begin, end;
 };
+
+/// Block culling pays where a cell (of 2h) holds enough particles to make compact SIMD blocks:
+/// in 3D from (2 h/dx)^3 = 48 lattice particles per cell (h >= 1.82 dx). Measured on the AMD EPYC
+/// (AVX2) of stops 14 to 20: the 3D dam break at h = 2 dx (64 per cell) runs its force pass 1.4
+/// times as fast with it, the KCS tank at h = 1.5 dx (27 per cell) 11 % slower, and the 2D dam
+/// break at h = 2 dx (16 per cell) 12 % slower.
+inline bool block_culling_pays(int dimension, double h_over_dx) {
+  return dimension == 3 && std::pow(2 * h_over_dx, 3) >= 48;
+}
 
 template <int D> class CellGrid {
 public:
@@ -68,6 +78,12 @@ public:
   bool has_symmetry_plane() const { return mirror_; }
   Real symmetry_plane() const { return mirror_y_; }
 
+  /// Whether the pair loops gather candidates per neighbour cell in SIMD blocks and skip the
+  /// blocks out of each particle's reach (see delta_sph.cpp), or run over all candidates of the
+  /// neighbour rows. Set from the case at set-up (block_culling_pays).
+  void set_block_culling(bool on) { cull_ = on; }
+  bool block_culling() const { return cull_; }
+
   /// Bytes held by the grid (cell tables and the sort's work arrays).
   std::size_t bytes() const {
     return (cell_start_.capacity() + fluid_before_.capacity() + order_.capacity() +
@@ -77,6 +93,7 @@ public:
   }
 
 private:
+  bool cull_ = false;
   bool mirror_ = false;
   Real mirror_y_ = 0;
   /// Calls f(first_cell, end_cell) for each x-row of neighbour cells of c (3 in 2D, 9 in 3D)

@@ -80,6 +80,16 @@ template <int D>
 RateBounds continuity_momentum(ParticleStore<D> &ps, const CellGrid<D> &grid,
                                const WendlandC2<D> &kernel, const Physics &phy);
 
+/// The pair loops' work in continuity_momentum: the candidates the SIMD loop evaluates for the
+/// fluid particles (whole blocks in reach, padding included), and the number of candidate
+/// blocks it tests for reach. For benchmarks; the pass itself counts nothing.
+struct PairWork {
+  std::uint64_t lanes = 0, blocks_tested = 0;
+};
+template <int D>
+PairWork force_pass_work(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                         const WendlandC2<D> &kernel);
+
 /// Sets fluid_weight and visc_weight from kind and the solids' slip condition (after sorting).
 template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool> &body_no_slip);
 
