@@ -38,11 +38,12 @@ inline bool is_fluid_like(std::uint8_t k) {
 template <int D> struct Sources {
   const Real *X[D], *U[D], *G[D];
   const Real *rho, *p, *mass, *wf, *wv;
+  std::size_t n;       // particles
   bool mirror = false; // a symmetry plane y = mirror_y (3D): pack mirror images too
   Real mirror_y = 0;
   Sources(const ParticleStore<D> &ps, const CellGrid<D> &grid)
       : rho(ps.rho.data()), p(ps.p.data()), mass(ps.mass.data()), wf(ps.fluid_weight.data()),
-        wv(ps.visc_weight.data()), mirror(D == 3 && grid.has_symmetry_plane()),
+        wv(ps.visc_weight.data()), n(ps.size()), mirror(D == 3 && grid.has_symmetry_plane()),
         mirror_y(grid.symmetry_plane()) {
     for (int d = 0; d < D; ++d) {
       X[d] = ps.pos[d].data();
@@ -266,6 +267,31 @@ template <int D> struct CandidatePack {
             continue;
           reserve_for(n + 2 * lanes);
           const std::size_t b = n / lanes;
+          if (sweep == 0 && g0 + lanes <= src.n) {
+            // A whole SIMD block at once (the lanes past the cell's end are overwritten next).
+            for (int d = 0; d < D; ++d) {
+              bmin[d][b] = gl[d];
+              bmax[d][b] = gh[d];
+              load_block(src.X[d], g0).copy_to(&x[d][n], stdx::element_aligned);
+              if constexpr ((Fields & pk_vel) != 0)
+                load_block(src.U[d], g0).copy_to(&u[d][n], stdx::element_aligned);
+              if constexpr ((Fields & pk_grad) != 0)
+                load_block(src.G[d], g0).copy_to(&g[d][n], stdx::element_aligned);
+            }
+            const SimdReal rj = load_block(src.rho, g0);
+            rj.copy_to(&rho[n], stdx::element_aligned);
+            (load_block(src.mass, g0) / rj).copy_to(&vol[n], stdx::element_aligned);
+            if constexpr ((Fields & pk_p) != 0)
+              load_block(src.p, g0).copy_to(&p[n], stdx::element_aligned);
+            if constexpr ((Fields & pk_weights) != 0) {
+              load_block(src.wf, g0).copy_to(&wf[n], stdx::element_aligned);
+              load_block(src.wv, g0).copy_to(&wv[n], stdx::element_aligned);
+            }
+            for (std::size_t k = n + (g1 - g0); k < n + lanes; ++k)
+              put_dummy(k);
+            n += lanes;
+            continue;
+          }
           for (int d = 0; d < D; ++d) {
             bmin[d][b] = gl[d];
             bmax[d][b] = gh[d];
