@@ -80,10 +80,10 @@ template <int D> void CellGrid<D>::sort(ParticleStore<D> &ps) {
   cell_start_[count_.size()] = acc;
   for (std::size_t i = 0; i < n; ++i)
     order_[count_[cell_of_particle(i)]++] = static_cast<std::uint32_t>(i);
-  // Within a cell, Z-order (ties by index): consecutive particles are close in space, so a
-  // SIMD block of pair candidates is compact and a pair loop can skip the blocks out of a
-  // particle's reach.
-  const std::ptrdiff_t nc = static_cast<std::ptrdiff_t>(count_.size());
+  // With block culling, Z-order within a cell (ties by index): consecutive particles are close
+  // in space, so a SIMD block of pair candidates is compact and a pair loop can skip the blocks
+  // out of a particle's reach.
+  const std::ptrdiff_t nc = cull_ ? static_cast<std::ptrdiff_t>(count_.size()) : 0;
 #pragma omp parallel for schedule(dynamic, 64)
   for (std::ptrdiff_t c = 0; c < nc; ++c) {
     const std::uint32_t b = cell_start_[c], e = cell_start_[c + 1];

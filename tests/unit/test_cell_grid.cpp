@@ -1,6 +1,7 @@
 // The cell-linked list: neighbour search against brute force (including particles outside the
-// grid box, which are clamped into the edge cells), deterministic sorting (by cell, then Z-order
-// within a cell, ties kept in order), and consistent permutation of every state field.
+// grid box, which are clamped into the edge cells), deterministic sorting (by cell; within a
+// cell stable, or in Z-order with ties kept in order), and consistent permutation of every state
+// field.
 #include "sph/cell_grid.hpp"
 
 #include <gtest/gtest.h>
@@ -101,7 +102,8 @@ void check_fields(const ParticleStore<D> &ps, const std::vector<std::array<Real,
   }
 }
 
-template <int D> void check_neighbours(std::size_t n, std::size_t outside, unsigned seed) {
+template <int D>
+void check_neighbours(std::size_t n, std::size_t outside, unsigned seed, bool zorder) {
   const double h = 0.05, support = 2 * h;
   std::vector<std::array<Real, D>> pos_by_id;
   ParticleStore<D> ps = random_particles<D>(n, outside, 0.0, 1.0, seed, &pos_by_id);
@@ -110,6 +112,7 @@ template <int D> void check_neighbours(std::size_t n, std::size_t outside, unsig
   lo.fill(0.0);
   hi.fill(1.0);
   grid.setup(lo, hi, support);
+  grid.set_block_culling(zorder);
   for (int d = 0; d < D; ++d)
     EXPECT_EQ(grid.dims()[d], 10);
   grid.sort(ps);
@@ -127,8 +130,11 @@ template <int D> void check_neighbours(std::size_t n, std::size_t outside, unsig
       for (int d = 0; d < D; ++d)
         x[d] = ps.pos[d][i];
       EXPECT_EQ(grid.cell_of(x), c);
-      // Within a cell: Z-order of the sixteenths, ties in the original (id) order.
-      if (i > r.begin) {
+      // Within a cell: Z-order of the sixteenths with block culling, ties in the original (id)
+      // order; without, the original order.
+      if (i > r.begin && !zorder) {
+        EXPECT_LT(ps.id[i - 1], ps.id[i]);
+      } else if (i > r.begin) {
         std::array<Real, D> xp;
         for (int d = 0; d < D; ++d)
           xp[d] = ps.pos[d][i - 1];
@@ -181,10 +187,12 @@ template <int D> void check_neighbours(std::size_t n, std::size_t outside, unsig
 }
 
 TEST(CellGrid, NeighboursMatchBruteForce2D) {
-  check_neighbours<2>(1500, 60, 1);
+  check_neighbours<2>(1500, 60, 1, false);
+  check_neighbours<2>(1500, 60, 1, true);
 }
 TEST(CellGrid, NeighboursMatchBruteForce3D) {
-  check_neighbours<3>(2500, 60, 2);
+  check_neighbours<3>(2500, 60, 2, false);
+  check_neighbours<3>(2500, 60, 2, true);
 }
 
 // A box that is not a multiple of the cell size, and a one-cell-thick grid.
@@ -212,7 +220,7 @@ TEST(CellGrid, OddBoxSizes) {
   }
 }
 
-template <int D> void check_sort_deterministic() {
+template <int D> void check_sort_deterministic(bool zorder) {
   std::vector<std::array<Real, D>> pos_by_id;
   ParticleStore<D> a = random_particles<D>(3000, 50, -0.5, 0.7, 11, &pos_by_id);
   ParticleStore<D> b = a;
@@ -222,6 +230,8 @@ template <int D> void check_sort_deterministic() {
   hi.fill(0.7);
   ga.setup(lo, hi, 0.06);
   gb.setup(lo, hi, 0.06);
+  ga.set_block_culling(zorder);
+  gb.set_block_culling(zorder);
   ga.sort(a);
   gb.sort(b);
   EXPECT_EQ(a.id, b.id);
@@ -239,8 +249,9 @@ template <int D> void check_sort_deterministic() {
     EXPECT_EQ(ga.cell(c).begin, gb.cell(c).begin);
     EXPECT_EQ(ga.cell(c).end, gb.cell(c).end);
   }
-  // Sorting from a shuffled start gives the same cells and, within a cell, the same Z-order;
-  // particles with the same key keep their order of the start (there: reversed ids).
+  // Sorting from a shuffled start gives the same cells and, within a cell, id order (reversed,
+  // as the start was); with block culling, the same Z-order, particles with the same key in
+  // their order of the start.
   ParticleStore<D> s = a;
   std::vector<std::uint32_t> perm(s.size());
   for (std::size_t i = 0; i < perm.size(); ++i)
@@ -261,11 +272,16 @@ template <int D> void check_sort_deterministic() {
       }
       return v;
     };
+    std::vector<std::uint32_t> ia(a.id.begin() + ga.cell(c).begin, a.id.begin() + ga.cell(c).end);
+    std::vector<std::uint32_t> is(s.id.begin() + gb.cell(c).begin, s.id.begin() + gb.cell(c).end);
+    if (!zorder) {
+      std::reverse(is.begin(), is.end());
+      EXPECT_EQ(ia, is) << "cell " << c;
+      continue;
+    }
     const auto ka = keyed(a, ga, ga.cell(c), false), ks = keyed(s, gb, gb.cell(c), true);
     EXPECT_TRUE(std::is_sorted(ka.begin(), ka.end())) << "cell " << c;
     EXPECT_TRUE(std::is_sorted(ks.begin(), ks.end())) << "cell " << c;
-    std::vector<std::uint32_t> ia(a.id.begin() + ga.cell(c).begin, a.id.begin() + ga.cell(c).end);
-    std::vector<std::uint32_t> is(s.id.begin() + gb.cell(c).begin, s.id.begin() + gb.cell(c).end);
     std::sort(ia.begin(), ia.end());
     std::sort(is.begin(), is.end());
     EXPECT_EQ(ia, is) << "cell " << c;
@@ -273,10 +289,12 @@ template <int D> void check_sort_deterministic() {
 }
 
 TEST(CellGrid, SortStableAndDeterministic2D) {
-  check_sort_deterministic<2>();
+  check_sort_deterministic<2>(false);
+  check_sort_deterministic<2>(true);
 }
 TEST(CellGrid, SortStableAndDeterministic3D) {
-  check_sort_deterministic<3>();
+  check_sort_deterministic<3>(false);
+  check_sort_deterministic<3>(true);
 }
 
 // Points far outside the grid (a blown-up particle) are clamped to the nearest edge cell too.

@@ -1,5 +1,5 @@
 // Cell-linked list with particles sorted by cell (counting sort, x fastest), and within a cell
-// in Z-order.
+// in Z-order where the pair loops use block culling (else in their previous order).
 //
 // The cell size is the kernel support 2h. After sorting, the cells adjacent in x are one
 // contiguous index range, so a particle's neighbours lie in 3 ranges in 2D and 9 in 3D.
@@ -36,6 +36,8 @@ public:
   void setup(const std::array<double, D> &lo, const std::array<double, D> &hi, double cell);
 
   /// Sorts the store by cell (all state fields move together) and rebuilds the cell ranges.
+  /// Within a cell: Z-order (order_in_cell, ties in the previous order) with block culling, else
+  /// the previous order (a stable sort).
   void sort(ParticleStore<D> &ps);
 
   std::size_t cell_count() const { return cell_start_.size() - 1; }
