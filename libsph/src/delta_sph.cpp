@@ -174,23 +174,7 @@ template <int D> struct CandidatePack {
           }
           if (!(dist2 < support2) || !keep(j))
             continue;
-          for (int d = 0; d < D; ++d) {
-            const Real sd = d == 1 ? sign : Real(1);
-            x[d][n] = d == 1 ? shift + sign * src.X[d][j] : src.X[d][j];
-            if constexpr ((Fields & pk_vel) != 0)
-              u[d][n] = sd * src.U[d][j];
-            if constexpr ((Fields & pk_grad) != 0)
-              g[d][n] = sd * src.G[d][j];
-          }
-          rho[n] = src.rho[j];
-          vol[n] = src.mass[j] / src.rho[j];
-          if constexpr ((Fields & pk_p) != 0)
-            p[n] = src.p[j];
-          if constexpr ((Fields & pk_weights) != 0) {
-            wf[n] = src.wf[j];
-            wv[n] = src.wv[j];
-          }
-          ++n;
+          put<Fields>(n++, src, j, sign, shift);
         }
       }
     const std::size_t m = (n + lanes - 1) / lanes * lanes;
@@ -222,6 +206,28 @@ template <int D> struct CandidatePack {
   /// The blocks a particle at xi runs over, as first indices in `active`; returns their count.
   std::uint32_t blocks_for(const Real *xi, Real support2) {
     return cull ? reach(xi, support2) : all_blocks;
+  }
+
+  /// Candidate k := particle j, or its mirror image (sign -1: y -> shift - y, and the y
+  /// components of velocity and density gradient flip).
+  template <unsigned Fields>
+  void put(std::size_t k, const Sources<D> &src, std::uint32_t j, Real sign, Real shift) {
+    for (int d = 0; d < D; ++d) {
+      const Real sd = d == 1 ? sign : Real(1);
+      x[d][k] = d == 1 ? shift + sign * src.X[d][j] : src.X[d][j];
+      if constexpr ((Fields & pk_vel) != 0)
+        u[d][k] = sd * src.U[d][j];
+      if constexpr ((Fields & pk_grad) != 0)
+        g[d][k] = sd * src.G[d][j];
+    }
+    rho[k] = src.rho[j];
+    vol[k] = src.mass[j] / src.rho[j];
+    if constexpr ((Fields & pk_p) != 0)
+      p[k] = src.p[j];
+    if constexpr ((Fields & pk_weights) != 0) {
+      wf[k] = src.wf[j];
+      wv[k] = src.wv[j];
+    }
   }
 
   /// A far-away candidate with zero volume and weights: it adds exact zeros.
@@ -296,24 +302,8 @@ template <int D> struct CandidatePack {
             bmin[d][b] = gl[d];
             bmax[d][b] = gh[d];
           }
-          for (std::uint32_t j = g0; j < g1; ++j, ++n) {
-            for (int d = 0; d < D; ++d) {
-              const Real sd = d == 1 ? sign : Real(1);
-              x[d][n] = coord(d, j);
-              if constexpr ((Fields & pk_vel) != 0)
-                u[d][n] = sd * src.U[d][j];
-              if constexpr ((Fields & pk_grad) != 0)
-                g[d][n] = sd * src.G[d][j];
-            }
-            rho[n] = src.rho[j];
-            vol[n] = src.mass[j] / src.rho[j];
-            if constexpr ((Fields & pk_p) != 0)
-              p[n] = src.p[j];
-            if constexpr ((Fields & pk_weights) != 0) {
-              wf[n] = src.wf[j];
-              wv[n] = src.wv[j];
-            }
-          }
+          for (std::uint32_t j = g0; j < g1; ++j)
+            put<Fields>(n++, src, j, sign, shift);
           for (; n % lanes != 0; ++n)
             put_dummy(n);
         }
