@@ -402,8 +402,9 @@ template <int D> void Solver<D>::check_finite() const {
 }
 
 // True when no fluid-like particle but i (nor a mirror image) lies within the kernel support of
-// particle i. The cells are those of the step's start; a particle moves far less than a cell in
-// a step, so the 3^D cells around i hold every particle within its support.
+// particle i. The cells are those of the step's start. A particle moves far less than a cell (2h)
+// in a step, so the 3^D cells around i hold the particles within its support, but for one that
+// crossed into a farther cell during the step (then i is taken for lone).
 template <int D> bool Solver<D>::lone(std::size_t i) const {
   std::array<Real, D> xi;
   for (int d = 0; d < D; ++d)
