@@ -438,20 +438,25 @@ template <int D> void Solver<D>::check_step(double t_start) {
   const double vmax = case_.blowup_speed * phy_.c0, dev = case_.blowup_density;
   const Real v2max = Real(vmax * vmax), rlo = Real(phy_.rho0 * (1 - dev)),
              rhi = Real(phy_.rho0 * (1 + dev));
-  std::size_t bad = n;
-#pragma omp parallel for schedule(static) reduction(min : bad)
-  for (std::size_t i = 0; i < n; ++i) {
+  // 0: sound; 1: only its density is out of the band; 2: a speed or non-finite value.
+  auto verdict = [&](std::size_t i) {
     if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
-      continue;
+      return 0;
     Real u2 = 0;
     bool finite = std::isfinite(ps_.rho[i]);
     for (int d = 0; d < D; ++d) {
       u2 += ps_.vel[d][i] * ps_.vel[d][i];
       finite = finite && std::isfinite(ps_.pos[d][i]);
     }
-    if (!(finite && u2 < v2max && ps_.rho[i] > rlo && ps_.rho[i] < rhi))
+    if (!(finite && u2 < v2max))
+      return 2;
+    return ps_.rho[i] > rlo && ps_.rho[i] < rhi ? 0 : 1;
+  };
+  std::size_t bad = n;
+#pragma omp parallel for schedule(static) reduction(min : bad)
+  for (std::size_t i = 0; i < n; ++i)
+    if (verdict(i) != 0)
       bad = std::min(bad, i);
-  }
   if (bad == n)
     return;
   // A lone droplet, a fluid-like particle with no other fluid-like particle within its support,
@@ -461,20 +466,11 @@ template <int D> void Solver<D>::check_step(double t_start) {
   // counted; a speed or non-finite value is still a blow-up, as is any particle with water near.
   std::size_t first_bad = n;
   for (std::size_t i = bad; i < n && first_bad == n; ++i) {
-    if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
-      continue;
-    double u2 = 0;
-    bool finite = std::isfinite(ps_.rho[i]);
-    for (int d = 0; d < D; ++d) {
-      u2 += double(ps_.vel[d][i]) * ps_.vel[d][i];
-      finite = finite && std::isfinite(ps_.pos[d][i]);
-    }
-    if (finite && u2 < double(v2max) && ps_.rho[i] > rlo && ps_.rho[i] < rhi)
-      continue;
-    if (finite && u2 < double(v2max) && lone(i)) {
+    const int v = verdict(i);
+    if (v == 1 && lone(i)) {
       ps_.rho[i] = Real(phy_.rho0);
       ++droplets_;
-    } else {
+    } else if (v != 0) {
       first_bad = i;
     }
   }
