@@ -100,9 +100,10 @@ int main(int argc, char **argv) {
                 r.t, static_cast<long long>(r.steps), r.particles, cli::duration(r.wall_s).c_str(),
                 r.particle_steps_per_s);
     if (r.droplets_reset > 0)
-      std::printf("lone droplets: %llu times a particle with no water within its support left the "
-                  "density band (numerics.blowup_density) and was set back to rho0\n",
-                  static_cast<unsigned long long>(r.droplets_reset));
+      std::printf("droplets: %llu times a particle with under %d fluid particles within its "
+                  "support left the density band (numerics.blowup_density) and was set back to "
+                  "rho0\n",
+                  static_cast<unsigned long long>(r.droplets_reset), r.droplet_neighbours);
     std::printf("output: %s/snapshots.xdmf (ParaView), %s/monitors.csv\n", args.out.c_str(),
                 args.out.c_str());
     return 0;

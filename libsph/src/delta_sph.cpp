@@ -1,5 +1,13 @@
 #include "sph/delta_sph.hpp"
 
+// GCC 12's AVX-512 sqrt (avx512fintrin.h, _mm512_sqrt_ps through std::experimental::sqrt) passes
+// _mm512_undefined_ps() as the masked-off source and then warns that it "may be used
+// uninitialized" where the kernel is inlined into the pair loops (GCC PR 105593, fixed in GCC 13).
+// The value is never read (the mask is all ones); the warning is switched off for this file only.
+#if defined(__GNUC__) && !defined(__clang__) && __GNUC__ < 13
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -753,7 +761,12 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
       // Sums: the density rate (continuity and diffusion), the pressure and artificial
       // viscosity force, and the Morris viscous force.
       V drho = 0, fx = 0, fy = 0, fz = 0, lx = 0, ly = 0, lz = 0;
-      auto pair_sums = [&](auto clip) {
+      // Eq. 6 acts between a free-surface fluid particle and a ghost particle (every fluid
+      // particle when walls carry no tension): a ghost has wf_j = 0, a fluid particle 1, so the
+      // bound 0.5 selects the ghost pairs and -1 none. One instance of the loop for both (two,
+      // chosen per particle, ran a third slower, measured on the AVX-512 machine at stop 21).
+      const Real clip_below = eq6.clips(i) ? Real(0.5) : Real(-1);
+      {
         for (std::uint32_t b = 0; b < na; ++b) {
           const std::ptrdiff_t j = act[b];
           const V rx = load_block(x0, j) - xi, ry = load_block(x1, j) - yi; // r_ji
@@ -782,8 +795,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
           // Pressure, Eq. 3; between a free-surface particle and a ghost, Eq. 6 drops a
           // negative pressure sum.
           V psum = pi_ + load_block(pj, j);
-          if constexpr (decltype(clip)::value)
-            stdx::where(psum < Real(0) && wfj < Real(0.5), psum) = Real(0);
+          stdx::where(psum < Real(0) && wfj < clip_below, psum) = Real(0);
           // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
           const V wv = load_block(wvj, j);
           const V visc = (uj_r - ui_r) / (r2 + eta2_l) * wv;
@@ -801,13 +813,7 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
               lz += kl * (uz - uzi);
           }
         }
-      };
-      // Eq. 6 acts between a free-surface fluid particle and a ghost particle (every fluid
-      // particle when walls carry no tension).
-      if (eq6.clips(i))
-        pair_sums(std::true_type{});
-      else
-        pair_sums(std::false_type{});
+      }
       const Real inv_rho = Real(1) / ri;
       ps.drho[i] = stdx::reduce(drho);
       ps.acc[0][i] = (stdx::reduce(fx) - nu * stdx::reduce(lx)) * inv_rho + gx;

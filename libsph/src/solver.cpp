@@ -112,6 +112,17 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   }
   droplets_ =
       static_cast<std::uint64_t>(counters.count("droplets") ? counters.at("droplets") : 0.0);
+  {
+    // Lattice sites (spacing dx) within the support 2h of a site, the site itself left out.
+    const int m = static_cast<int>(std::floor(2 * c.h_over_dx));
+    const double r2 = 4 * c.h_over_dx * c.h_over_dx;
+    int sites = 0;
+    for (int a = -m; a <= m; ++a)
+      for (int b = -m; b <= m; ++b)
+        for (int e = (D == 3 ? -m : 0); e <= (D == 3 ? m : 0); ++e)
+          sites += double(a * a + b * b + e * e) < r2 && (a != 0 || b != 0 || e != 0);
+    droplet_neighbours_ = std::max(1, sites / 32);
+  }
   if (c.open_boundary) {
     feat_.open_boundary = true;
     ob_.emplace(c, ps_, counters);
@@ -401,17 +412,19 @@ template <int D> void Solver<D>::check_finite() const {
   }
 }
 
-// True when no fluid-like particle but i (nor a mirror image) lies within the kernel support of
-// particle i. The cells are those of the step's start. A particle moves far less than a cell (2h)
-// in a step, so the 3^D cells around i hold the particles within its support, but for one that
-// crossed into a farther cell during the step (then i is taken for lone).
-template <int D> bool Solver<D>::lone(std::size_t i) const {
+// True when fewer than droplet_neighbours_ fluid-like particles but i (mirror images counted)
+// lie within the kernel support of particle i. The cells are those of the step's start. A
+// particle moves far less than a cell (2h) in a step, so the 3^D cells around i hold the
+// particles within its support, but for one that crossed into a farther cell during the step
+// (then it is missed, and i may be taken for a droplet).
+template <int D> bool Solver<D>::droplet(std::size_t i) const {
   std::array<Real, D> xi;
   for (int d = 0; d < D; ++d)
     xi[d] = ps_.pos[d][i];
   IndexRange rows[CellGrid<D>::rows];
   const int nr = grid_.neighbour_rows_of_point(xi, rows);
   const bool mirror = D == 3 && grid_.has_symmetry_plane();
+  int near = 0;
   for (int sweep = 0; sweep < (mirror ? 2 : 1); ++sweep)
     for (int r = 0; r < nr; ++r)
       for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
@@ -423,7 +436,7 @@ template <int D> bool Solver<D>::lone(std::size_t i) const {
                                                : ps_.pos[d][j];
           r2 += (xj - xi[d]) * (xj - xi[d]);
         }
-        if (r2 < kernel_.support2)
+        if (r2 < kernel_.support2 && ++near >= droplet_neighbours_)
           return false;
       }
   return true;
@@ -459,15 +472,16 @@ template <int D> void Solver<D>::check_step(double t_start) {
       bad = std::min(bad, i);
   if (bad == n)
     return;
-  // A lone droplet, a fluid-like particle with no other fluid-like particle within its support,
-  // is not the water blowing up: its density follows only the ghosts it leaves (a particle
-  // running up past the top of a wall decompresses), and its pressure acts on no water. When
-  // that density leaves the band, it is set back to rho0 (a droplet at the ambient pressure) and
-  // counted; a speed or non-finite value is still a blow-up, as is any particle with water near.
+  // A droplet, a fluid-like particle with under droplet_neighbours_ fluid-like particles within
+  // its support (spray: 1/32 of a full support or less), is not the water blowing up: its density
+  // follows mostly the ghosts it leaves (a particle running up past the top of a wall, or leaving
+  // a wall, decompresses), and its pressure acts on no water. When that density leaves the band,
+  // it is set back to rho0 (a droplet at the ambient pressure) and counted; a speed or
+  // non-finite value is still a blow-up, as is a particle with water around it.
   std::size_t first_bad = n;
   for (std::size_t i = bad; i < n && first_bad == n; ++i) {
     const int v = verdict(i);
-    if (v == 1 && lone(i)) {
+    if (v == 1 && droplet(i)) {
       ps_.rho[i] = Real(phy_.rho0);
       ++droplets_;
     } else if (v != 0) {

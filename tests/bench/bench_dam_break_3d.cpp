@@ -3,6 +3,8 @@
 //
 //   BM_ForcePass      sph::continuity_momentum alone, on the state after one Solver::advance
 //                     (grid, pair weights and density gradient set): force-pass pairs/s.
+//   BM_ForcePassGather/threads:T/culling:C  the same with the gathering scheme forced (C = 0: the
+//                     row-filtered pack; 1: the blocks in reach), to see where culling pays.
 //   BM_Step           full Solver::advance steps: time per step, particle-steps/s, pairs/s.
 //   BM_Pass/<name>    the other passes of a step alone, for the time breakdown.
 //   BM_DamBreak/t:0.04  one run from the lattice fill (geom::fill_box_scene) to t = 0.04 s.
@@ -186,6 +188,37 @@ BENCHMARK(BM_ForcePass)
     ->ArgName("threads")
     ->Arg(1)
     ->Arg(2)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+/// The force pass with the gathering scheme forced (culling 0: the row-filtered pack, 1: the
+/// blocks in reach), whatever sph::block_culling_pays chooses for the case: measures where the
+/// culling pays on this machine (its SIMD width sets the block size). The particles are
+/// re-sorted by a copy of the solver's grid with the scheme set (Z-order within a cell or not).
+void BM_ForcePassGather(benchmark::State &state) {
+  set_threads(state);
+  Scene s = make_scene();
+  Solver &solver = *s.solver;
+  solver.advance(no_limit);
+  const std::uint64_t pairs = solver.count_pairs(); // the same cells either way
+  sph::CellGrid<D> grid = solver.grid();
+  grid.set_block_culling(state.range(1) != 0);
+  auto &ps = solver.particles();
+  grid.sort(ps);
+  const sph::PairWork work = sph::force_pass_work(ps, grid, solver.kernel());
+  for (auto _ : state) {
+    sph::RateBounds rb = sph::continuity_momentum(ps, grid, solver.kernel(), solver.physics());
+    benchmark::DoNotOptimize(rb);
+    benchmark::ClobberMemory();
+  }
+  const double it = double(state.iterations());
+  state.counters["pairs/s"] = Counter(double(pairs) * it, Counter::kIsRate);
+  state.counters["lanes/pair"] = double(work.lanes) / double(pairs);
+  state.counters["chosen"] = sph::block_culling_pays(D, the_case().h_over_dx) ? 1 : 0;
+}
+BENCHMARK(BM_ForcePassGather)
+    ->ArgNames({"threads", "culling"})
+    ->ArgsProduct({{1, 2}, {0, 1}})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 

@@ -1438,8 +1438,19 @@ TEST(BlowUp, NamesTheParticleAndKeepsTheStateBeforeTheStep) {
   }
 }
 
-// run_case writes the last good state beside the series when a step blows up, and a run resumed
-// from it continues.
+/// The next step throws a BlowUpError that names numerics.blowup_density, and no droplet was
+/// set back.
+template <int D> void expect_density_blowup(Solver<D> &solver) {
+  try {
+    solver.advance(1e9);
+    ADD_FAILURE() << "no BlowUpError";
+  } catch (const sph::BlowUpError &e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("numerics.blowup_density"), std::string::npos) << msg;
+  }
+  EXPECT_EQ(solver.droplets_reset(), 0u);
+}
+
 // A lone droplet (no water within its support) whose density left the band is set back to rho0
 // and counted; the same density in a particle in the water is a blow-up.
 TEST(BlowUp, LoneDropletIsSetBackWaterIsABlowUp) {
@@ -1470,18 +1481,78 @@ TEST(BlowUp, LoneDropletIsSetBackWaterIsABlowUp) {
       Solver<2> resumed(c, solver.particles(), solver.time(), solver.step(), solver.counters());
       EXPECT_EQ(resumed.droplets_reset(), 1u);
     } else {
-      try {
-        solver.advance(1e9);
-        ADD_FAILURE() << "no BlowUpError";
-      } catch (const sph::BlowUpError &e) {
-        const std::string msg = e.what();
-        EXPECT_NE(msg.find("numerics.blowup_density"), std::string::npos) << msg;
-      }
-      EXPECT_EQ(solver.droplets_reset(), 0u);
+      expect_density_blowup(solver);
     }
   }
 }
 
+// A droplet is a particle with under Solver::droplet_neighbours() fluid particles within its
+// support: 1/32 of a full support's lattice sites (3D at h = 2 dx: 7). A cluster of that size
+// above the water, stretched to 0.4 rho0, is set back; one particle more and it is water, and
+// the same density is a blow-up.
+TEST(BlowUp, SprayDropletIsSetBackIn3D) {
+  OneThread one;
+  const std::string text = R"([scene]
+name = "spray3d"
+dimension = 3
+[fluid]
+density = 1000.0
+gravity = [0.0, 0.0, -9.81]
+expected_depth = 0.06
+[geometry]
+dx = 0.01
+[geometry.tank]
+min = [0.0, 0.0, 0.0]
+max = [0.24, 0.12, 0.3]
+open_top = true
+slip = "free-slip"
+[[geometry.fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.12, 0.12, 0.06]
+[numerics]
+h_over_dx = 2.0
+t_end = 1.0
+)";
+  const sph::Case c = sph::parse_case(text, "test.toml");
+  const sph::Case c2 = make_case(dam_scene());
+  EXPECT_EQ(Solver<2>(c2, geom::fill_box_scene<2>(c2, nullptr)).droplet_neighbours(), 1);
+  for (const int extra : {0, 1}) {
+    Solver<3> solver(c, geom::fill_box_scene<3>(c, nullptr));
+    ASSERT_EQ(solver.droplet_neighbours(), 7);
+    run_steps(solver, 2);
+    ParticleStore<3> &ps = solver.particles();
+    // A cluster of 7 + extra fluid particles 0.1 m above the water, 0.06 m from the walls (the
+    // support is 0.04 m), dx/2 apart along x: each sees 6 + extra others within its support.
+    const int n = 7 + extra;
+    std::vector<std::uint32_t> ids;
+    for (std::size_t i = 0; i < ps.size() && int(ids.size()) < n; ++i) {
+      if (ps.kind[i] != static_cast<std::uint8_t>(Kind::fluid))
+        continue;
+      const int k = int(ids.size());
+      ps.pos[0][i] = Real(0.15 + 0.005 * k);
+      ps.pos[1][i] = Real(0.06);
+      ps.pos[2][i] = Real(0.2);
+      for (int d = 0; d < 3; ++d)
+        ps.vel[d][i] = 0;
+      ps.rho[i] = Real(0.4 * c.density);
+      ids.push_back(ps.id[i]);
+    }
+    if (extra == 0) {
+      solver.advance(1e9);
+      const auto &q = solver.particles();
+      for (std::size_t i = 0; i < q.size(); ++i)
+        if (std::find(ids.begin(), ids.end(), q.id[i]) != ids.end()) {
+          EXPECT_EQ(q.rho[i], Real(c.density));
+        }
+      EXPECT_EQ(solver.droplets_reset(), 7u);
+    } else {
+      expect_density_blowup(solver);
+    }
+  }
+}
+
+// run_case writes the last good state beside the series when a step blows up, and a run resumed
+// from it continues.
 TEST(BlowUp, RunCaseWritesTheLastGoodState) {
   const OneThread one_thread;
   TempDir tmp;

@@ -747,4 +747,31 @@ TEST(Stability, KcsFr060ImpulsiveStart) {
               *std::max_element(speed.begin(), speed.end()), U, inside, snaps, inside_any, b.lost);
 }
 
+// ---- 7. The 3D dam break against a column ---------------------------------------------------
+
+// 7. Issue 2's benchmark scene (cases/dam_break_3d_obstacle) at half its lattice (dx = 0.017 m,
+//    16.8 k fluid particles): the front strikes the column and the far wall, runs up it and falls
+//    back, and the water closes behind the column. CI: to t = 1 s; full form
+//    (SPH_STABILITY_FULL=1): to the case's end, t = 1.6 s. The scene sets wall_tension = false
+//    (Eq. 6 for every fluid-ghost pair). Measured (stop 21, one thread, two runs beside it): CI
+//    form 977 steps, water within 0.192 of rho0 (at t = 0.7 s, the run-up on the far wall), none
+//    thrown out, 206 s; to 1.6 s, 1 502 steps, the fluid within 0.808 to 1.075 rho0. With tension
+//    the walls pull the water up their faces and over their tops: the CI form then fails, with
+//    198 particles thrown out of the open tank; to 1.6 s, 268 out, the fluid down to 0.52 rho0
+//    and 2 026 steps. At dx = 0.0085 m the tension stopped the run below 0.5 rho0 near
+//    t = 0.33 s (stops 19 and 20).
+TEST(Stability, DamBreak3DAgainstAColumn) {
+  sph::Case c = scene("dam_break_3d_obstacle");
+  const bool full = full_form();
+  c.dx = 0.017;
+  if (!full)
+    c.t_end = 1.0;
+  c.snapshot_interval = 0.1;
+  const Outcome o = run<3>(c, full ? "dam_break_3d_column_full" : "dam_break_3d_column");
+  EXPECT_GE(o.run.t, c.t_end - 1e-9);
+  // Bound 0.25 on the water, set after the measured 0.192 (t = 0.7 s, the run-up on the far wall).
+  expect_sound(o, 0.25);
+  EXPECT_EQ(o.lost, 0.0);
+}
+
 } // namespace

@@ -64,9 +64,13 @@ public:
   double mass_lost() const { return ob_ ? ob_->totals().mass_lost : mass_lost_; }
   /// Fluid particles put back out of a wall or an obstacle by the wall guard (running total).
   std::uint64_t reflected() const { return reflected_; }
-  /// Lone droplets whose density left numerics.blowup_density's band and was set back to rho0
-  /// (running total; see check_step).
+  /// Droplets (droplet(): under droplet_neighbours() fluid-like neighbours) whose density left
+  /// numerics.blowup_density's band and was set back to rho0 (running total; see check_step).
   std::uint64_t droplets_reset() const { return droplets_; }
+  /// Fewer fluid-like particles than this within a particle's support make it a droplet: 1/32 of
+  /// the lattice sites within a full support, at least 1 (3D: 7 at h = 2 dx, 2 at h = 1.5 dx;
+  /// 2D: 1, i.e. a lone particle).
+  int droplet_neighbours() const { return droplet_neighbours_; }
   /// Guards a solid given by its signed distance field (the hull; 3D): after each step a fluid
   /// particle found inside it (distance < 0) is mirrored back across the surface along the
   /// field's gradient, with its velocity into the solid removed, and counted in reflected().
@@ -114,7 +118,7 @@ private:
   void remove_splashes();
   void guard_walls();
   void guard_hull();
-  bool lone(std::size_t i) const;
+  bool droplet(std::size_t i) const;
   void check_step(double t_start); // t_start: the time before the step
   std::string blowup_at(std::size_t i) const;
 
@@ -134,6 +138,7 @@ private:
   double mass_lost_ = 0;
   std::uint64_t reflected_ = 0;
   std::uint64_t droplets_ = 0;
+  int droplet_neighbours_ = 1;
   std::optional<SolidDistance> solid_; // guard_solid
   std::vector<std::uint8_t> keep_;
   double t_ = 0, dt_ = 0;
