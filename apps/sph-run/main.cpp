@@ -103,7 +103,8 @@ int main(int argc, char **argv) {
       std::printf("droplets: %llu times a particle with under %d fluid particles within its "
                   "support left the density band (numerics.blowup_density) and was set back to "
                   "rho0\n",
-                  static_cast<unsigned long long>(r.droplets_reset), r.droplet_neighbours);
+                  static_cast<unsigned long long>(r.droplets_reset),
+                  sph::droplet_neighbours(c.dimension, c.h_over_dx));
     std::printf("output: %s/snapshots.xdmf (ParaView), %s/monitors.csv\n", args.out.c_str(),
                 args.out.c_str());
     return 0;

@@ -766,52 +766,50 @@ RateBounds continuity_momentum_pass(ParticleStore<D> &ps, const CellGrid<D> &gri
       // bound 0.5 selects the ghost pairs and -1 none. One instance of the loop for both (two,
       // chosen per particle, ran a third slower, measured on the AVX-512 machine at stop 21).
       const Real clip_below = eq6.clips(i) ? Real(0.5) : Real(-1);
-      {
-        for (std::uint32_t b = 0; b < na; ++b) {
-          const std::ptrdiff_t j = act[b];
-          const V rx = load_block(x0, j) - xi, ry = load_block(x1, j) - yi; // r_ji
-          V r2 = rx * rx + ry * ry, rz = 0;
-          if constexpr (D == 3) {
-            rz = load_block(x2, j) - zi;
-            r2 += rz * rz;
-          }
-          const V fv = k.F(r2) * load_block(volj, j); // F V_j
-          const V wfj = load_block(wfj_, j);
-          const V ux = load_block(u0, j), uy = load_block(u1, j);
-          V uj_r = ux * rx + uy * ry, ui_r = uxi * rx + uyi * ry;
-          // Density diffusion pi_ij (Eq. 4): (g_i + g_j) . r_ji.
-          V gr = (gxi + load_block(g0, j)) * rx + (gyi + load_block(g1, j)) * ry;
-          V uz = 0;
-          if constexpr (D == 3) {
-            uz = load_block(u2, j);
-            uj_r += uz * rz;
-            ui_r += uzi * rz;
-            gr += (gzi + load_block(g2, j)) * rz;
-          }
-          // Continuity, -rho_i (u_j - u_i) . grad_i W V_j with the ghost's wall velocity 0,
-          // and the density diffusion of Eq. 4 between fluid particles.
-          const V rj = load_block(rhoj, j);
-          drho += (ri * (wfj * uj_r - ui_r) - diff_coef * (Real(2) * (rj - ri) - gr) * wfj) * fv;
-          // Pressure, Eq. 3; between a free-surface particle and a ghost, Eq. 6 drops a
-          // negative pressure sum.
-          V psum = pi_ + load_block(pj, j);
-          stdx::where(psum < Real(0) && wfj < clip_below, psum) = Real(0);
-          // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
-          const V wv = load_block(wvj, j);
-          const V visc = (uj_r - ui_r) / (r2 + eta2_l) * wv;
-          const V kf = (psum - visc_coef * visc) * fv;
-          fx += kf * rx;
-          fy += kf * ry;
+      for (std::uint32_t b = 0; b < na; ++b) {
+        const std::ptrdiff_t j = act[b];
+        const V rx = load_block(x0, j) - xi, ry = load_block(x1, j) - yi; // r_ji
+        V r2 = rx * rx + ry * ry, rz = 0;
+        if constexpr (D == 3) {
+          rz = load_block(x2, j) - zi;
+          r2 += rz * rz;
+        }
+        const V fv = k.F(r2) * load_block(volj, j); // F V_j
+        const V wfj = load_block(wfj_, j);
+        const V ux = load_block(u0, j), uy = load_block(u1, j);
+        V uj_r = ux * rx + uy * ry, ui_r = uxi * rx + uyi * ry;
+        // Density diffusion pi_ij (Eq. 4): (g_i + g_j) . r_ji.
+        V gr = (gxi + load_block(g0, j)) * rx + (gyi + load_block(g1, j)) * ry;
+        V uz = 0;
+        if constexpr (D == 3) {
+          uz = load_block(u2, j);
+          uj_r += uz * rz;
+          ui_r += uzi * rz;
+          gr += (gzi + load_block(g2, j)) * rz;
+        }
+        // Continuity, -rho_i (u_j - u_i) . grad_i W V_j with the ghost's wall velocity 0,
+        // and the density diffusion of Eq. 4 between fluid particles.
+        const V rj = load_block(rhoj, j);
+        drho += (ri * (wfj * uj_r - ui_r) - diff_coef * (Real(2) * (rj - ri) - gr) * wfj) * fv;
+        // Pressure, Eq. 3; between a free-surface particle and a ghost, Eq. 6 drops a
+        // negative pressure sum.
+        V psum = pi_ + load_block(pj, j);
+        stdx::where(psum < Real(0) && wfj < clip_below, psum) = Real(0);
+        // Artificial viscosity Pi_ij (Eq. 5) with the ghost's no-slip velocity.
+        const V wv = load_block(wvj, j);
+        const V visc = (uj_r - ui_r) / (r2 + eta2_l) * wv;
+        const V kf = (psum - visc_coef * visc) * fv;
+        fx += kf * rx;
+        fy += kf * ry;
+        if constexpr (D == 3)
+          fz += kf * rz;
+        if constexpr (Laminar) {
+          // F V_j (rho_i + rho_j) r^2 / (r^2 + eta^2), times u_j - u_i below.
+          const V kl = fv * (ri + rj) * r2 / (r2 + eta2_l) * wv;
+          lx += kl * (ux - uxi);
+          ly += kl * (uy - uyi);
           if constexpr (D == 3)
-            fz += kf * rz;
-          if constexpr (Laminar) {
-            // F V_j (rho_i + rho_j) r^2 / (r^2 + eta^2), times u_j - u_i below.
-            const V kl = fv * (ri + rj) * r2 / (r2 + eta2_l) * wv;
-            lx += kl * (ux - uxi);
-            ly += kl * (uy - uyi);
-            if constexpr (D == 3)
-              lz += kl * (uz - uzi);
-          }
+            lz += kl * (uz - uzi);
         }
       }
       const Real inv_rho = Real(1) / ri;

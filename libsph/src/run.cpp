@@ -382,7 +382,6 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   res.particle_steps_per_s = res.wall_s > 0 ? double(res.steps) * res.particles / res.wall_s : 0;
   res.store_bytes = solver.particles().bytes();
   res.droplets_reset = solver.droplets_reset();
-  res.droplet_neighbours = solver.droplet_neighbours();
   return res;
 }
 

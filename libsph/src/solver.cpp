@@ -112,17 +112,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
   }
   droplets_ =
       static_cast<std::uint64_t>(counters.count("droplets") ? counters.at("droplets") : 0.0);
-  {
-    // Lattice sites (spacing dx) within the support 2h of a site, the site itself left out.
-    const int m = static_cast<int>(std::floor(2 * c.h_over_dx));
-    const double r2 = 4 * c.h_over_dx * c.h_over_dx;
-    int sites = 0;
-    for (int a = -m; a <= m; ++a)
-      for (int b = -m; b <= m; ++b)
-        for (int e = (D == 3 ? -m : 0); e <= (D == 3 ? m : 0); ++e)
-          sites += double(a * a + b * b + e * e) < r2 && (a != 0 || b != 0 || e != 0);
-    droplet_neighbours_ = std::max(1, sites / 32);
-  }
+  droplet_neighbours_ = sph::droplet_neighbours(D, c.h_over_dx);
   if (c.open_boundary) {
     feat_.open_boundary = true;
     ob_.emplace(c, ps_, counters);

@@ -38,7 +38,6 @@ struct RunResult {
   double particle_steps_per_s = 0;
   std::size_t store_bytes = 0;      // memory held by the particle store and grid at the end
   std::uint64_t droplets_reset = 0; // droplets set back to rho0 (Solver::droplets_reset)
-  int droplet_neighbours = 1;       // Solver::droplet_neighbours
 };
 
 /// Runs the case (dispatching on its dimension).

@@ -2,6 +2,7 @@
 // side as an ordered list of passes, and the time integrators (RK4 and a 2-stage symplectic).
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <cstdint>
 #include <map>
@@ -50,6 +51,21 @@ inline bool wall_guard_needed(const Case &c) {
   return c.tank || !c.obstacles.empty();
 }
 
+/// Fewer fluid-like particles than this within a particle's kernel support make it a droplet
+/// (Solver::check_step): 1/32 of the lattice sites (spacing dx) within a full support 2h of a
+/// site, the site left out, and at least 1. 3D: 7 at h = 2 dx, 2 at h = 1.5 dx; 2D: 1 (a lone
+/// particle).
+inline int droplet_neighbours(int dimension, double h_over_dx) {
+  const int m = static_cast<int>(2 * h_over_dx);
+  const double r2 = 4 * h_over_dx * h_over_dx;
+  int sites = 0;
+  for (int a = -m; a <= m; ++a)
+    for (int b = -m; b <= m; ++b)
+      for (int e = (dimension == 3 ? -m : 0); e <= (dimension == 3 ? m : 0); ++e)
+        sites += double(a * a + b * b + e * e) < r2 && (a != 0 || b != 0 || e != 0);
+  return std::max(1, sites / 32);
+}
+
 template <int D> class Solver {
 public:
   /// Takes the particles (from kcs-prep or a snapshot) at time t after `step` steps; `counters`
@@ -67,9 +83,7 @@ public:
   /// Droplets (droplet(): under droplet_neighbours() fluid-like neighbours) whose density left
   /// numerics.blowup_density's band and was set back to rho0 (running total; see check_step).
   std::uint64_t droplets_reset() const { return droplets_; }
-  /// Fewer fluid-like particles than this within a particle's support make it a droplet: 1/32 of
-  /// the lattice sites within a full support, at least 1 (3D: 7 at h = 2 dx, 2 at h = 1.5 dx;
-  /// 2D: 1, i.e. a lone particle).
+  /// The case's sph::droplet_neighbours, set at set-up.
   int droplet_neighbours() const { return droplet_neighbours_; }
   /// Guards a solid given by its signed distance field (the hull; 3D): after each step a fluid
   /// particle found inside it (distance < 0) is mirrored back across the surface along the
