@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -31,7 +32,8 @@ constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 const std::vector<std::pair<std::string, bool Products::*>> product_names = {
     {"particles", &Products::particles}, {"free_surface", &Products::free_surface},
     {"gauges", &Products::gauges},       {"mean_map", &Products::mean_map},
-    {"slices", &Products::slices},       {"hull_profile", &Products::hull_profile}};
+    {"slices", &Products::slices},       {"hull_profile", &Products::hull_profile},
+    {"breaking", &Products::breaking}};
 
 /// The product frame of [post] (see products.hpp).
 struct Frame {
@@ -172,6 +174,12 @@ template <int D> struct Series {
   std::vector<int> map_count;
   double map_t0 = 0, map_t1 = 0;
   int map_snapshots = 0;
+  // Overturning water (breaking): a CSV row per snapshot; per column of the indicator lattice
+  // (indices from the frame origin), the snapshots of the mean-map window in which it overturns.
+  std::ostringstream breaking_csv;
+  std::map<std::pair<long, long>, int> break_count;
+  int break_snapshots = 0;
+  double break_t0 = 0, break_t1 = 0, break_area_sum = 0, break_volume_sum = 0;
 
   explicit Series(Ctx &ctx) : x(ctx) {}
 
@@ -291,7 +299,7 @@ template <int D> struct Series {
     const bool in_window = meta.time >= x.p.mean_map_start - 1e-12 &&
                            (x.p.mean_map_end <= 0 || meta.time <= x.p.mean_map_end + 1e-12);
     const bool map_now = D == 3 && x.what.mean_map && in_window && f.has_fluid();
-    if ((x.what.free_surface || map_now) && f.has_fluid()) {
+    if ((x.what.free_surface || map_now || x.what.breaking) && f.has_fluid()) {
       Grid g;
       x.timer.time("indicator grid", [&] {
         // Nodes on the lattice of spacing s anchored at the frame origin, over the fluid's box
@@ -334,6 +342,10 @@ template <int D> struct Series {
       if constexpr (D == 3)
         if (map_now)
           x.timer.time("mean map", [&] { accumulate_map(f, g, meta.time); });
+      if (x.what.breaking)
+        x.timer.time("breaking", [&] { breaking(f, g, meta.dx, meta.time, in_window); });
+    } else if (x.what.breaking) {
+      breaking_csv << meta.time << ",0,0,0,nan,nan" << (D == 3 ? ",nan" : "") << "\n";
     }
 
     if (x.what.gauges)
@@ -429,6 +441,195 @@ template <int D> struct Series {
           }
         }
       }
+  }
+
+  /// Overturning water, the breaking region of Fig. 14. A column of the indicator grid
+  /// overturns when, going down from the top, wet nodes (F / (1 - G) >= 0.5, the mean map's
+  /// wall-corrected indicator) lie over at least dx of dry nodes over wet ones again: water
+  /// standing on air, as a plunging or spilling crest makes before it lands. Scanning stops at
+  /// a solid (G >= 0.5 at a node with F < 0.5): a column the hull covers, or water resting on a
+  /// solid, never counts.
+  /// An isolated spray particle (F = W(0) dx^3 = 0.05 at h = 2 dx) is dry: only water that the
+  /// lattice resolves (a blob of several particles) counts.
+  void breaking(const SnapshotField<D> &f, const Grid &g, double dx, double t, bool in_window) {
+    const Frame &fr = x.frame;
+    constexpr int v = D - 1; // the vertical axis of the grid
+    const int ni = g.n[0], nj = D == 3 ? g.n[1] : 1, nv = g.n[v];
+    const int min_gap = std::max(1, int(std::ceil(dx / s - 1e-9)));
+    const double th = sph::gauge_threshold;
+    // Columns within 2h of a tank wall or an open-boundary buffer are left out: the grid's
+    // padding reaches beyond them, where the indicator is not the water's. The symmetry plane
+    // keeps its columns (the mirror images make the sums whole there).
+    std::array<double, 2> lo{-1e300, -1e300}, hi{1e300, 1e300};
+    if (x.c.tank) {
+      const double m = 2.0 * f.h();
+      for (int d = 0; d < D - 1; ++d) {
+        lo[d] = x.c.tank->min[d] + m;
+        hi[d] = x.c.tank->max[d] - m;
+      }
+      if (x.c.open_boundary) {
+        lo[0] += x.c.open_boundary->inflow_length;
+        hi[0] -= x.c.open_boundary->outflow_length;
+      }
+      if (D == 3 && x.c.tank->symmetry_min_y)
+        lo[1] = x.c.tank->min[1];
+    }
+    std::vector<int> upper(std::size_t(ni) * nj, 0); // wet nodes above the air; 0: not overturned
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int j = 0; j < nj; ++j)
+      for (int i = 0; i < ni; ++i) {
+        const double xc = g.origin[0] + i * s, yc = D == 3 ? g.origin[1] + j * s : 0.0;
+        if (xc < lo[0] || xc > hi[0] || (D == 3 && (yc < lo[1] || yc > hi[1])))
+          continue;
+        int state = 0, wet = 0, gap = 0; // state 0: above the water, 1: in it, 2: in air below
+        for (int k = nv - 1; k >= 0; --k) {
+          std::array<double, D> pt;
+          pt[0] = g.origin[0] + i * s;
+          if (D == 3)
+            pt[1] = g.origin[1] + j * s;
+          pt[v] = g.origin[v] + k * s;
+          const double fk = D == 3 ? g.at(i, j, k) : g.at(i, k, 0);
+          // F >= 0.5 is wet whatever G is; the ghosts are summed only where F is below it (a
+          // column running from water into a solid meets such a node at the solid's face).
+          bool is_wet = fk >= th;
+          if (!is_wet) {
+            const double gk = fk > 0 && f.ghosts_near(pt) ? f.solid_indicator(pt) : 0.0;
+            if (gk >= 0.5)
+              break;
+            is_wet = fk / (1.0 - gk) >= th;
+          }
+          if (state == 0) {
+            if (is_wet) {
+              state = 1;
+              wet = 1;
+            }
+          } else if (state == 1) {
+            if (is_wet) {
+              ++wet;
+            } else {
+              state = 2;
+              gap = 1;
+            }
+          } else if (!is_wet) {
+            ++gap;
+          } else if (gap >= min_gap) {
+            upper[i + std::size_t(ni) * j] = wet;
+            break;
+          } else { // a dry seam thinner than dx: still the same water
+            wet += gap + 1;
+            state = 1;
+          }
+        }
+      }
+    const std::array<double, 3> anchor{fr.x_fp, D == 3 ? fr.y_c : fr.z_w, fr.z_w};
+    const long oi = std::lround((g.origin[0] - anchor[0]) / s);
+    const long oj = D == 3 ? std::lround((g.origin[1] - anchor[1]) / s) : 0;
+    long columns = 0, nodes = 0;
+    double xmin = nan, xmax = nan, ymax = nan;
+    for (int j = 0; j < nj; ++j)
+      for (int i = 0; i < ni; ++i) {
+        const int w = upper[i + std::size_t(ni) * j];
+        if (w == 0)
+          continue;
+        ++columns;
+        nodes += w;
+        const double xp = fr.xp(g.origin[0] + i * s);
+        xmin = std::isnan(xmin) ? xp : std::min(xmin, xp);
+        xmax = std::isnan(xmax) ? xp : std::max(xmax, xp);
+        if (D == 3) {
+          const double yp = g.origin[1] + j * s - fr.y_c;
+          ymax = std::isnan(ymax) ? yp : std::max(ymax, yp);
+        }
+        if (in_window)
+          ++break_count[{oi + i, oj + j}];
+      }
+    const double area = double(columns) * std::pow(s, D - 1),
+                 volume = double(nodes) * std::pow(s, D);
+    if (in_window) {
+      if (break_snapshots == 0)
+        break_t0 = t;
+      break_t1 = t;
+      ++break_snapshots;
+      break_area_sum += area;
+      break_volume_sum += volume;
+    }
+    breaking_csv << t << "," << columns << "," << area << "," << volume << "," << xmin << ","
+                 << xmax;
+    if (D == 3)
+      breaking_csv << "," << ymax;
+    breaking_csv << "\n";
+  }
+
+  void finish_breaking() {
+    const Frame &fr = x.frame;
+    const std::string unit_a = D == 3 ? "m^2" : "m", unit_v = D == 3 ? "m^3" : "m^2";
+    {
+      std::ofstream o(x.out("breaking.csv"));
+      o.precision(8);
+      o << csv_header(fr,
+                      "overturning water (the breaking region): columns of the indicator "
+                      "grid (spacing " +
+                          std::to_string(s) +
+                          " m) in which water stands "
+                          "over at least dx of air over water; area [" +
+                          unit_a +
+                          "] = columns "
+                          "x spacing^" +
+                          std::to_string(D - 1) + "; volume [" + unit_v +
+                          "]: the "
+                          "water above the air; x_p and y_p range of those columns, NaN if none")
+        << "time,columns,area,volume,x_p_min,x_p_max" << (D == 3 ? ",y_p_max" : "") << "\n"
+        << breaking_csv.str();
+    }
+    if (break_snapshots > 0) {
+      std::ostringstream m;
+      m << "breaking: over t in [" << break_t0 << ", " << break_t1 << "] s (" << break_snapshots
+        << " snapshots) mean overturned area " << break_area_sum / break_snapshots << " " << unit_a
+        << ", volume " << break_volume_sum / break_snapshots << " " << unit_v;
+      x.say(m.str());
+    }
+    const fs::path dat = x.tmp / "breaking.dat", gp = x.tmp / "breaking.gp";
+    {
+      std::ofstream d(dat);
+      d << breaking_csv.str();
+    }
+    std::ofstream g(gp);
+    g << "set terminal pngcairo size 900,500 noenhanced\nset output '"
+      << (x.stage / "breaking.png").string() << "'\nset grid\nset datafile separator ','\n"
+      << "set xlabel 't [s]'\nset ylabel 'overturned area [" << unit_a << "]'\nset y2label "
+      << "'overturned volume [" << unit_v << "]'\nset y2tics\nset ytics nomirror\nset title "
+      << "'overturning water (breaking region)'\nplot '" << dat.string()
+      << "' using 1:3 with linespoints lw 2 title 'area', '' using 1:4 axes x1y2 with "
+         "linespoints lw 2 title 'volume'\n";
+    g.close();
+    x.plot(gp, {"breaking.png"});
+    if (D != 3 || break_count.empty())
+      return;
+    // The share of the window's snapshots in which each column overturns, as an image in the
+    // product frame (x_p along its first axis).
+    long i0 = LONG_MAX, i1 = LONG_MIN, j0 = LONG_MAX, j1 = LONG_MIN;
+    for (auto &[ij, n] : break_count) {
+      const long xi = fr.sx > 0 ? ij.first : -ij.first;
+      i0 = std::min(i0, xi);
+      i1 = std::max(i1, xi);
+      j0 = std::min(j0, ij.second);
+      j1 = std::max(j1, ij.second);
+    }
+    Image im;
+    im.n = {int(i1 - i0 + 1), int(j1 - j0 + 1), 1};
+    im.origin = {double(i0) * s, double(j0) * s, 0.0};
+    im.spacing = {s, s, s};
+    Array share{"overturned_share", 1, std::vector<double>(std::size_t(im.n[0]) * im.n[1], 0.0)};
+    for (auto &[ij, n] : break_count) {
+      const long xi = fr.sx > 0 ? ij.first : -ij.first;
+      share.values[std::size_t(xi - i0) + std::size_t(im.n[0]) * std::size_t(ij.second - j0)] =
+          double(n) / break_snapshots;
+    }
+    im.arrays = {share};
+    std::ostringstream what;
+    what << "share of the " << break_snapshots << " snapshots, t in [" << break_t0 << ", "
+         << break_t1 << "] s, in which the column holds water over air (breaking)";
+    write_image_vti(x.out("breaking_map.vti"), im, FileInfo{fr.text(), break_t1, what.str()});
   }
 
   template <class Info>
@@ -615,6 +816,8 @@ template <int D> struct Series {
       write_pvd(x.out("free_surface.pvd"), pvd_surface);
     if (x.what.gauges)
       finish_gauges();
+    if (x.what.breaking)
+      finish_breaking();
     if constexpr (D == 3) {
       if (x.what.mean_map)
         finish_map();
@@ -823,6 +1026,7 @@ Products products_from_case(const sph::PostSpec &p) {
   w.mean_map = p.mean_map;
   w.slices = p.slices;
   w.hull_profile = p.hull_profile;
+  w.breaking = p.breaking;
   return w;
 }
 

@@ -684,6 +684,7 @@ const Schema<Case> &case_schema() {
       {"mean_map", R::optional, boolean(&PostSpec::mean_map)},
       {"slices", R::optional, boolean(&PostSpec::slices)},
       {"hull_profile", R::optional, boolean(&PostSpec::hull_profile)},
+      {"breaking", R::optional, boolean(&PostSpec::breaking)},
       {"x_fp", R::optional, number(&PostSpec::x_fp)},
       {"x_direction", R::optional, choice(&PostSpec::x_direction, {{"+x", 1}, {"-x", -1}})},
       {"y_centreplane", R::optional, number(&PostSpec::y_centreplane)},

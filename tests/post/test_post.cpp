@@ -595,6 +595,75 @@ TEST_F(PostTest, CaseKeysAreChecked) {
   EXPECT_EQ(post::gauge_list(c.post).size(), 16u);
   EXPECT_EQ(c.post.slice_x.size(), 1u);
   EXPECT_DOUBLE_EQ(c.post.x_fp, 1.5);
+  EXPECT_TRUE(make_case(3, "breaking = true\n").post.breaking);
+}
+
+/// The breaking product (overturning water): a block of water 0.4 m long (x in [0.2, 0.6]),
+/// 0.2 m wide (y in [0.05, 0.25]) and 5 dx thick, whose volume's underside lies at z_b, added
+/// to the wavy layer (crests at z = A = 2 dx).
+template <int D> void add_block(sph::ParticleStore<D> &ps, double z_b) {
+  const Real m = Real(1000 * std::pow(dx, D));
+  const int nj = D == 3 ? 10 : 1;
+  for (int i = 0; i < 20; ++i)
+    for (int j = 0; j < nj; ++j)
+      for (int k = 0; k < 5; ++k) {
+        std::array<Real, D> p;
+        p[0] = Real(0.2 + (i + 0.5) * dx);
+        if (D == 3)
+          p[1] = Real(0.05 + (j + 0.5) * dx);
+        p[D - 1] = Real(z_b + (k + 0.5) * dx);
+        ps.add(p, sph::Kind::fluid, 1000, 0, m);
+      }
+}
+
+// Three snapshots: the wavy layer alone (nothing overturns), the block 4 dx above its crests
+// (water over air over water), and the block resting on a flat layer (one body of water).
+TEST_F(PostTest, BreakingFindsWaterStandingOverAir) {
+  for (int D : {2, 3}) {
+    fs::remove_all(dir_ / "run");
+    fs::remove_all(dir_ / "post");
+    fs::create_directories(dir_ / "run");
+    if (D == 3) {
+      write<3>(0, 0.0, wavy<3>(1.0));
+      auto over = wavy<3>(1.0);
+      add_block<3>(over, A + 4 * dx);
+      write<3>(1, 0.5, over);
+      auto resting = wavy<3>(0.0);
+      add_block<3>(resting, 0.0);
+      write<3>(2, 1.0, resting);
+    } else {
+      write<2>(0, 0.0, wavy<2>(1.0));
+      auto over = wavy<2>(1.0);
+      add_block<2>(over, A + 4 * dx);
+      write<2>(1, 0.5, over);
+      auto resting = wavy<2>(0.0);
+      add_block<2>(resting, 0.0);
+      write<2>(2, 1.0, resting);
+    }
+    run(make_case(D, "breaking = true\nmean_map_start = 0.25\n"), "breaking");
+    const auto rows = csv(dir_ / "post" / "breaking.csv");
+    ASSERT_EQ(rows.size(), 4u) << D << "D";
+    ASSERT_EQ(rows[0][2], "area");
+    const double area = D == 3 ? 0.4 * 0.2 : 0.4, volume = area * 5 * dx;
+    EXPECT_EQ(rows[1][1], "0") << D << "D: the wavy layer alone overturns nowhere";
+    EXPECT_EQ(rows[3][1], "0") << D << "D: the block resting on the water is not breaking";
+    const double a = std::stod(rows[2][2]), v = std::stod(rows[2][3]);
+    const double x0 = std::stod(rows[2][4]), x1 = std::stod(rows[2][5]);
+    std::printf("%dD breaking: area %.4g (block %.4g), volume %.4g (%.4g), x_p %.3f to %.3f\n", D,
+                a, area, v, volume, x0, x1);
+    // The indicator's 0.5 level lies near the block's volume faces (within dx/2, the kernel's
+    // smoothing of its edges and corners), sampled on nodes dx/2 apart.
+    EXPECT_NEAR(x0, 0.2, 0.75 * dx) << D << "D";
+    EXPECT_NEAR(x1, 0.6, 0.75 * dx) << D << "D";
+    EXPECT_NEAR(a, area, 0.15 * area) << D << "D";
+    EXPECT_NEAR(v, volume, 0.25 * volume) << D << "D";
+    if (D == 3) {
+      EXPECT_NEAR(std::stod(rows[2][6]), 0.25, 0.75 * dx);
+      // The map: the share of the window's two snapshots in which each column overturns.
+      const post::VtkContent m = post::read_vtk(dir_ / "post/breaking_map.vti");
+      EXPECT_NE(m.strings.at("frame").find("x_p"), std::string::npos);
+    }
+  }
 }
 
 } // namespace

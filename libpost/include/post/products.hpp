@@ -24,15 +24,16 @@ public:
 
 struct Products {
   bool particles = false, free_surface = false, gauges = false, mean_map = false, slices = false,
-       hull_profile = false;
+       hull_profile = false, breaking = false;
   bool any() const {
-    return particles || free_surface || gauges || mean_map || slices || hull_profile;
+    return particles || free_surface || gauges || mean_map || slices || hull_profile || breaking;
   }
 };
 
 /// The switches of [post].
 Products products_from_case(const sph::PostSpec &p);
-/// "all" or a comma list of particles, free_surface, gauges, mean_map, slices, hull_profile;
+/// "all" or a comma list of particles, free_surface, gauges, mean_map, slices, hull_profile,
+/// breaking;
 /// throws PostError naming an unknown product.
 Products parse_products(const std::string &list);
 
