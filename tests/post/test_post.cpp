@@ -36,6 +36,24 @@ std::array<double, 3> u_lin(double x, double y, double z) {
   return {0.1 + 0.5 * x - 0.2 * y + 0.3 * z, -0.05 + 0.4 * x + 0.1 * z, 0.2 - 0.3 * y + 0.6 * z};
 }
 
+/// The breaking product (overturning water): a block of water 0.4 m long (x in [0.2, 0.6]),
+/// 0.2 m wide (y in [0.05, 0.25]) and 5 dx thick, whose volume's underside lies at z_b, added
+/// to the wavy layer (crests at z = A = 2 dx).
+template <int D> void add_block(sph::ParticleStore<D> &ps, double z_b) {
+  const Real m = Real(1000 * std::pow(dx, D));
+  const int nj = D == 3 ? 10 : 1;
+  for (int i = 0; i < 20; ++i)
+    for (int j = 0; j < nj; ++j)
+      for (int k = 0; k < 5; ++k) {
+        std::array<Real, D> p;
+        p[0] = Real(0.2 + (i + 0.5) * dx);
+        if (D == 3)
+          p[1] = Real(0.05 + (j + 0.5) * dx);
+        p[D - 1] = Real(z_b + (k + 0.5) * dx);
+        ps.add(p, sph::Kind::fluid, 1000, 0, m);
+      }
+}
+
 class PostTest : public ::testing::Test {
 protected:
   void SetUp() override {
@@ -96,6 +114,18 @@ protected:
             ps.add(p, sph::Kind::ghost, rho, 0, m, 1);
           }
     return ps;
+  }
+
+  /// The breaking test's series: the wavy layer alone (t = 0), the block 4 dx above its crests
+  /// (t = 0.5) and the block resting on a flat layer (t = 1).
+  template <int D> void write_breaking_series() {
+    write<D>(0, 0.0, wavy<D>(1.0));
+    auto over = wavy<D>(1.0);
+    add_block<D>(over, A + 4 * dx);
+    write<D>(1, 0.5, over);
+    auto resting = wavy<D>(0.0);
+    add_block<D>(resting, 0.0);
+    write<D>(2, 1.0, resting);
   }
 
   template <int D> void write(int n, double t, const sph::ParticleStore<D> &ps) {
@@ -598,24 +628,6 @@ TEST_F(PostTest, CaseKeysAreChecked) {
   EXPECT_TRUE(make_case(3, "breaking = true\n").post.breaking);
 }
 
-/// The breaking product (overturning water): a block of water 0.4 m long (x in [0.2, 0.6]),
-/// 0.2 m wide (y in [0.05, 0.25]) and 5 dx thick, whose volume's underside lies at z_b, added
-/// to the wavy layer (crests at z = A = 2 dx).
-template <int D> void add_block(sph::ParticleStore<D> &ps, double z_b) {
-  const Real m = Real(1000 * std::pow(dx, D));
-  const int nj = D == 3 ? 10 : 1;
-  for (int i = 0; i < 20; ++i)
-    for (int j = 0; j < nj; ++j)
-      for (int k = 0; k < 5; ++k) {
-        std::array<Real, D> p;
-        p[0] = Real(0.2 + (i + 0.5) * dx);
-        if (D == 3)
-          p[1] = Real(0.05 + (j + 0.5) * dx);
-        p[D - 1] = Real(z_b + (k + 0.5) * dx);
-        ps.add(p, sph::Kind::fluid, 1000, 0, m);
-      }
-}
-
 // Three snapshots: the wavy layer alone (nothing overturns), the block 4 dx above its crests
 // (water over air over water), and the block resting on a flat layer (one body of water).
 TEST_F(PostTest, BreakingFindsWaterStandingOverAir) {
@@ -623,23 +635,10 @@ TEST_F(PostTest, BreakingFindsWaterStandingOverAir) {
     fs::remove_all(dir_ / "run");
     fs::remove_all(dir_ / "post");
     fs::create_directories(dir_ / "run");
-    if (D == 3) {
-      write<3>(0, 0.0, wavy<3>(1.0));
-      auto over = wavy<3>(1.0);
-      add_block<3>(over, A + 4 * dx);
-      write<3>(1, 0.5, over);
-      auto resting = wavy<3>(0.0);
-      add_block<3>(resting, 0.0);
-      write<3>(2, 1.0, resting);
-    } else {
-      write<2>(0, 0.0, wavy<2>(1.0));
-      auto over = wavy<2>(1.0);
-      add_block<2>(over, A + 4 * dx);
-      write<2>(1, 0.5, over);
-      auto resting = wavy<2>(0.0);
-      add_block<2>(resting, 0.0);
-      write<2>(2, 1.0, resting);
-    }
+    if (D == 3)
+      write_breaking_series<3>();
+    else
+      write_breaking_series<2>();
     run(make_case(D, "breaking = true\nmean_map_start = 0.25\n"), "breaking");
     const auto rows = csv(dir_ / "post" / "breaking.csv");
     ASSERT_EQ(rows.size(), 4u) << D << "D";
