@@ -98,6 +98,7 @@ template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
       (rep.inflow + rep.outflow
            ? line("inflow     %zu particles\noutflow    %zu particles\n", rep.inflow, rep.outflow)
            : std::string()) +
+      (rep.side ? line("side       %zu particles (open side)\n", rep.side) : std::string()) +
       line("ghost      %zu particles (%zu layers behind walls)\ntotal      %zu particles\n",
            rep.ghost, rep.ghost_layers, ps.size());
   std::fputs(text.c_str(), stdout);
@@ -121,6 +122,9 @@ std::string blockage_line(const sph::Case &c, const geom::HullSceneReport &r) {
            tank.symmetry_min_y ? " (the half hull in the half tank)" : "");
   if (!c.open_boundary)
     return text;
+  if (c.open_boundary->side == sph::OpenBoundarySpec::Side::pressure)
+    return text + line("  channel   the y-max face is an open side (open_boundary.side = "
+                       "\"pressure\"): water passes it, so the channel's limits do not apply\n");
   const double g = std::hypot(c.gravity[0], c.gravity[1], c.gravity[2]);
   const double froude = c.open_boundary->velocity / std::sqrt(g * depth);
   const geom::SchijfLimits lim = geom::schijf_limits(m);
@@ -170,6 +174,8 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
                r.box.h, c.h_over_dx, r.box.c0) +
           line("fluid       %zu particles\ninflow      %zu particles\noutflow     %zu particles\n",
                r.fluid, r.inflow, r.outflow) +
+          (r.side ? line("side        %zu particles (open side, y-max face)\n", r.side)
+                  : std::string()) +
           line("ghost       %zu tank-wall particles (%zu layers), %zu hull particles (depth 2h)\n",
                r.ghost_tank, r.box.ghost_layers, r.ghost_hull) +
           line("total       %zu particles\n", ps.size()) +

@@ -71,6 +71,8 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
   g = std::sqrt(g);
   const int layers = static_cast<int>(std::ceil(2 * h / dx - 1e-9));
   const double vol = std::pow(dx, D);
+  const bool side_open = D == 3 && c.tank && c.open_boundary &&
+                         c.open_boundary->side == sph::OpenBoundarySpec::Side::pressure;
 
   // Lattice: sites at origin + (k + 1/2) dx, aligned with the tank's inner faces.
   sph::Vec3d lo{}, hi{};
@@ -127,6 +129,15 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
     const bool beyond_open_face =
         c.tank && ((c.open_boundary && (x[0] < c.tank->min[0] || x[0] > c.tank->max[0])) ||
                    (D == 3 && c.tank->symmetry_min_y && x[1] < c.tank->min[1]));
+    // An open far-field side (open_boundary.side = "pressure"): the wall layers beyond the
+    // y-max face are a buffer of the water the fluid blocks hold just inside the face.
+    const bool side_zone = D == 3 && side_open && x[1] > c.tank->max[1] && x[0] >= c.tank->min[0] &&
+                           x[0] <= c.tank->max[0] && x[D - 1] >= c.tank->min[D - 1];
+    double xq[D]; // where the fluid blocks and the hydrostatic pressure are read
+    for (int d = 0; d < D; ++d)
+      xq[d] = x[d];
+    if (side_zone)
+      xq[1] = c.tank->max[1] - 0.5 * dx;
     int obstacle = -1;
     bool obstacle_shell = false;
     for (std::size_t o = 0; o < c.obstacles.size() && obstacle < 0; ++o) {
@@ -158,7 +169,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
     const bool above_open_top = c.tank && c.tank->open_top && x[D - 1] > c.tank->max[D - 1];
     if (above_open_top || beyond_open_face) {
       // nothing
-    } else if (!in_tank) { // tank wall
+    } else if (!in_tank && !side_zone) { // tank wall
       const double p = hydrostatic(x);
       const Real rho = Real(rho0 + p / (c0 * c0));
       ps.add(xr, Kind::ghost, rho, Real(p), Real(rho * vol), 1);
@@ -175,15 +186,15 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
       for (auto &b : c.fluid) {
         bool in = true;
         for (int d = 0; d < D - 1; ++d)
-          in = in && x[d] > b.min[d] && x[d] < b.max[d];
-        in = in && x[D - 1] > b.min[D - 1] && x[D - 1] < block_top<D>(b, x);
+          in = in && xq[d] > b.min[d] && xq[d] < b.max[d];
+        in = in && xq[D - 1] > b.min[D - 1] && xq[D - 1] < block_top<D>(b, xq);
         fluid = fluid || in;
       }
       if (fluid) {
         push_off_cylinders<D>(c, dx, x, xr);
-        const double p = hydrostatic(x);
+        const double p = hydrostatic(xq);
         const Real rho = Real(rho0 + p / (c0 * c0));
-        Kind kind = Kind::fluid;
+        Kind kind = side_zone ? Kind::side : Kind::fluid;
         if (c.open_boundary) { // buffers: slabs at the two x faces (paper Section 2.3)
           if (x[0] < c.tank->min[0] + c.open_boundary->inflow_length)
             kind = Kind::inflow;
@@ -194,7 +205,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
         if (kind == Kind::fluid)
           ++rep.fluid;
         else {
-          ++(kind == Kind::inflow ? rep.inflow : rep.outflow);
+          ++(kind == Kind::inflow ? rep.inflow : kind == Kind::outflow ? rep.outflow : rep.side);
           // Buffers start with the stream's velocity at t = 0 (0 when it is ramped up).
           if (c.open_boundary->ramp_time == 0)
             ps.vel[0][i] = Real(c.open_boundary->velocity);

@@ -349,6 +349,7 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
     case sph::Kind::fluid: ++rep.fluid; break;
     case sph::Kind::inflow: ++rep.inflow; break;
     case sph::Kind::outflow: ++rep.outflow; break;
+    case sph::Kind::side: ++rep.side; break;
     case sph::Kind::ghost: ++(ps.body[p] == hull_body ? rep.ghost_hull : rep.ghost_tank); break;
     }
   }

@@ -283,7 +283,7 @@ template <int D> struct Series {
                            {"id", ps.id}};
         const std::string rel = "particles/particles_" + num + ".vtp";
         write_points_vtp(x.out(rel), pset,
-                         info("particles (kind 0 fluid, 1 ghost, 2 inflow, 3 outflow)"));
+                         info("particles (kind 0 fluid, 1 ghost, 2 inflow, 3 outflow, 4 side)"));
         pvd_particles.emplace_back(meta.time, "particles/particles_" + num + ".vtp");
       });
 

@@ -520,6 +520,15 @@ void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) 
     ctx.fail(child(ob, "water_level").source(), "open_boundary.water_level",
              "must lie inside the tank (" + fmt(tank.min[v]) + ", " + fmt(tank.max[v]) + "], got " +
                  fmt(o.water_level));
+  if (o.side == OpenBoundarySpec::Side::pressure) {
+    if (ctx.dimension != 3)
+      ctx.fail(child(ob, "side").source(), "open_boundary.side",
+               "\"pressure\" is the tank's y-max face, which only a 3D tank has");
+    if (o.inflow == OpenBoundarySpec::Inflow::characteristic)
+      ctx.fail(child(ob, "side").source(), "open_boundary.side",
+               "\"pressure\" cannot go with inflow = \"characteristic\" (its level is "
+               "measured over the tank's width, which the side buffer would enter)");
+  }
   if (o.outflow_level && !(*o.outflow_level > tank.min[v] && *o.outflow_level <= o.water_level))
     ctx.fail(child(ob, "outflow_level").source(), "open_boundary.outflow_level",
              "must lie between the tank's floor and water_level (" + fmt(tank.min[v]) + ", " +
@@ -665,6 +674,9 @@ const Schema<Case> &case_schema() {
        choice(&OpenBoundarySpec::inflow,
               {{"fixed", OpenBoundarySpec::Inflow::fixed},
                {"characteristic", OpenBoundarySpec::Inflow::characteristic}})},
+      {"side", R::optional,
+       choice(&OpenBoundarySpec::side, {{"wall", OpenBoundarySpec::Side::wall},
+                                        {"pressure", OpenBoundarySpec::Side::pressure}})},
   }};
   // [post] belongs to sph-post (libpost); positions in its product frame (see PostSpec).
   static const Schema<PostGaugeSpec> post_gauge{{

@@ -5,12 +5,15 @@
 #include <limits>
 #include <numbers>
 
+#include "sph/kernel.hpp"
+
 namespace sph {
 
 namespace {
 constexpr std::uint8_t k_fluid = static_cast<std::uint8_t>(Kind::fluid);
 constexpr std::uint8_t k_inflow = static_cast<std::uint8_t>(Kind::inflow);
 constexpr std::uint8_t k_outflow = static_cast<std::uint8_t>(Kind::outflow);
+constexpr std::uint8_t k_side = static_cast<std::uint8_t>(Kind::side);
 
 double counter(const std::map<std::string, double> &m, const char *key, double fallback) {
   const auto it = m.find(key);
@@ -60,6 +63,15 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   g_ = g;
   for (int d = 1; d < D - 1; ++d) // the slab's plan area per unit length (3D: the width)
     plan_width_ *= tank.max[d] - tank.min[d];
+  side_ = D == 3 && ob.side == OpenBoundarySpec::Side::pressure;
+  if (side_) { // the buffer is the wall layers' slab; beyond it a side particle is removed
+    y_side_ = tank.max[1];
+    side_len_ = std::ceil(2 * c.h_over_dx - 1e-9) * c.dx;
+    h_ = c.h_over_dx * c.dx;
+    exit_.hi[1] = exit_.over_hi[1] = y_side_ + side_len_ + dx_;
+    x_lo_ = x_in0_ - dx_;
+    z_lo_ = tank.min[D - 1] - dx_;
+  }
   for (std::size_t i = 0; i < ps.size(); ++i) {
     if (ps.kind[i] != k_inflow || ps.pos[0][i] > x_up + 0.25 * dx_)
       continue;
@@ -86,6 +98,8 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   tot_.mass_out = counter(counters, "mass_out", 0);
   tot_.mass_removed = counter(counters, "mass_removed", 0);
   tot_.mass_lost = counter(counters, "mass_lost", 0);
+  tot_.mass_side_in = counter(counters, "mass_side_in", 0);
+  tot_.mass_side_out = counter(counters, "mass_side_out", 0);
   tot_.spawned = static_cast<std::uint64_t>(counter(counters, "spawned", 0));
   tot_.removed = static_cast<std::uint64_t>(counter(counters, "removed", 0));
   tot_.lost = static_cast<std::uint64_t>(counter(counters, "lost", 0));
@@ -132,7 +146,8 @@ template <int D> std::map<std::string, double> OpenBoundary<D>::counters() const
           {"mass_in", tot_.mass_in},           {"mass_out", tot_.mass_out},
           {"mass_removed", tot_.mass_removed}, {"mass_lost", tot_.mass_lost},
           {"spawned", double(tot_.spawned)},   {"removed", double(tot_.removed)},
-          {"lost", double(tot_.lost)},         {"inflow_level", eta_}};
+          {"lost", double(tot_.lost)},         {"inflow_level", eta_},
+          {"mass_side_in", tot_.mass_side_in}, {"mass_side_out", tot_.mass_side_out}};
 }
 
 template <int D> double OpenBoundary<D>::characteristic_velocity(double u) const {
@@ -174,8 +189,11 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
       continue;
     }
     const double x = ps.pos[0][i];
+    const bool beyond_side = side_ && double(ps.pos[1][i]) > y_side_;
     if (k == k_inflow) {
-      if (x >= x_in1_) { // crossed into the computational region: fluid at once
+      if (x >= x_in1_ && beyond_side) { // the inflow's corner beyond an open side
+        k = k_side;
+      } else if (x >= x_in1_) { // crossed into the computational region: fluid at once
         k = k_fluid;
         tot_.mass_in += ps.mass[i];
       } else {
@@ -197,9 +215,35 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
         // mass drifted by -0.7 % in 2D and +2.9 % in 3D over five flow-through times).
         const double p = std::max(0.0, rho0_g_ * (level_ - double(ps.pos[D - 1][i])));
         ps.rho[i] = Real(rho0_ + p * inv_c02_);
+      } else if (beyond_side) { // out through the open side (side_state sets its state)
+        k = k_side;
+        tot_.mass_side_out += ps.mass[i];
       }
     } else if (k == k_outflow) {
-      if (x >= x_out1_) {
+      if (x >= x_out1_ || (side_ && double(ps.pos[1][i]) >= y_side_ + side_len_)) {
+        keep_[i] = 0;
+        removed = true;
+        tot_.mass_removed += ps.mass[i];
+        ++tot_.removed;
+      }
+    } else if (k == k_side) {
+      if (x >= x_out0_) { // on into the outflow, as the fluid beside it
+        k = k_outflow;
+        const double p = std::max(0.0, rho0_g_ * (level_ - double(ps.pos[D - 1][i])));
+        ps.rho[i] = Real(rho0_ + p * inv_c02_);
+      } else if (!beyond_side) { // in through the open side: fluid, and a new one L further out
+        k = k_fluid;
+        tot_.mass_side_in += ps.mass[i];
+        if (double(ps.pos[D - 1][i]) < still_) {
+          Spawn sp;
+          for (int d = 0; d < D; ++d) {
+            sp.x[d] = ps.pos[d][i];
+            sp.v[d] = ps.vel[d][i];
+          }
+          sp.x[1] = Real(double(sp.x[1]) + side_len_);
+          spawn_.push_back(sp);
+        }
+      } else if (double(ps.pos[1][i]) >= y_side_ + side_len_) {
         keep_[i] = 0;
         removed = true;
         tot_.mass_removed += ps.mass[i];
@@ -209,6 +253,18 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
   }
   if (removed)
     ps.compact(keep_);
+  bool spawned = !spawn_.empty();
+  for (const Spawn &sp : spawn_) {
+    const double p = std::max(0.0, rho0_g_ * (still_ - double(sp.x[D - 1])));
+    const Real rho = Real(rho0_ + p * inv_c02_);
+    const std::size_t i =
+        ps.add(sp.x, Kind::side, rho, Real(p), Real(double(rho) * std::pow(dx_, D)));
+    ps.id[i] = next_id_++;
+    for (int d = 0; d < D; ++d)
+      ps.vel[d][i] = sp.v[d];
+    ++tot_.spawned;
+  }
+  spawn_.clear();
 
   // New layers one spacing upstream of the upstream-most one, as soon as that one has moved
   // off its site at x_in0 + dx/2: the new layer starts up to half a spacing upstream of the
@@ -237,7 +293,70 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
     added = added || !layer_.empty();
     x_up -= dx_;
   }
-  return removed || added;
+  if (side_)
+    side_state(ps);
+  return removed || added || spawned;
+}
+
+template <int D> void OpenBoundary<D>::side_state(ParticleStore<D> &ps) {
+  // Bin the fluid within 2h of the line y = W - h by (x, z) cells of 2h (counting sort, serial
+  // and in index order, so the sums below add in a fixed order).
+  const std::size_t n = ps.size();
+  const double y_ref = y_side_ - h_, r = 2 * h_, inv = 1 / r;
+  auto near = [&](std::size_t i) {
+    return ps.kind[i] == k_fluid && std::abs(double(ps.pos[1][i]) - y_ref) < r;
+  };
+  double z_hi = z_lo_;
+  for (std::size_t i = 0; i < n; ++i)
+    if (near(i))
+      z_hi = std::max(z_hi, double(ps.pos[D - 1][i]));
+  const long nx = long((x_out1_ + r - x_lo_) * inv) + 1, nz = long((z_hi - z_lo_) * inv) + 1;
+  auto cell = [&](double x, double z) {
+    const long cx = std::clamp(long(std::floor((x - x_lo_) * inv)), 0L, nx - 1);
+    const long cz = std::clamp(long(std::floor((z - z_lo_) * inv)), 0L, nz - 1);
+    return cz * nx + cx;
+  };
+  bin_start_.assign(std::size_t(nx * nz + 1), 0);
+  for (std::size_t i = 0; i < n; ++i)
+    if (near(i))
+      ++bin_start_[std::size_t(cell(ps.pos[0][i], ps.pos[D - 1][i]) + 1)];
+  for (std::size_t b = 1; b < bin_start_.size(); ++b)
+    bin_start_[b] += bin_start_[b - 1];
+  bin_index_.resize(bin_start_.back());
+  bin_cursor_.assign(bin_start_.begin(), bin_start_.end() - 1);
+  for (std::size_t i = 0; i < n; ++i)
+    if (near(i))
+      bin_index_[bin_cursor_[std::size_t(cell(ps.pos[0][i], ps.pos[D - 1][i]))]++] =
+          std::uint32_t(i);
+  const WendlandC2<D> W(h_);
+  const double min_sum = 0.1; // below it (no water at the line) a particle keeps its velocity
+#pragma omp parallel for schedule(static)
+  for (std::size_t i = 0; i < n; ++i) {
+    if (ps.kind[i] != k_side)
+      continue;
+    const double x = ps.pos[0][i], z = ps.pos[D - 1][i];
+    const double p = std::max(0.0, rho0_g_ * (still_ - z)); // the hydrostatic still level
+    ps.rho[i] = Real(rho0_ + p * inv_c02_);
+    const long c0 = cell(x, z), cx = c0 % nx, cz = c0 / nx;
+    double sum = 0, v[D] = {};
+    for (long jz = std::max(0L, cz - 1); jz <= std::min(nz - 1, cz + 1); ++jz)
+      for (long jx = std::max(0L, cx - 1); jx <= std::min(nx - 1, cx + 1); ++jx) {
+        const std::size_t b = std::size_t(jz * nx + jx);
+        for (std::uint32_t m = bin_start_[b]; m < bin_start_[b + 1]; ++m) {
+          const std::uint32_t j = bin_index_[m];
+          const double ex = x - double(ps.pos[0][j]), ey = y_ref - double(ps.pos[1][j]),
+                       ez = z - double(ps.pos[D - 1][j]);
+          const double w =
+              double(W.W(Real(ex * ex + ey * ey + ez * ez))) * ps.mass[j] / double(ps.rho[j]);
+          sum += w;
+          for (int d = 0; d < D; ++d)
+            v[d] += w * double(ps.vel[d][j]);
+        }
+      }
+    if (sum >= min_sum)
+      for (int d = 0; d < D; ++d)
+        ps.vel[d][i] = Real(v[d] / sum);
+  }
 }
 
 template struct TankExit<2>;

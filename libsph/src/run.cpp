@@ -95,9 +95,11 @@ public:
                << "xyz"[d == D - 1 ? 2 : d];
     if (wall_guard_needed(c)) // particles put back out of a wall (see Solver::guard_walls)
       head << ",reflected";
-    if (c.open_boundary) // Section 2.3: mass in the tank and through the buffers [kg]
+    if (c.open_boundary) { // Section 2.3: mass in the tank and through the buffers [kg]
       head << ",mass_fluid,mass_tank,mass_in,mass_out,mass_removed,mass_lost,lost";
-    else if (c.tank && c.tank->open_top) // splashes thrown out of the tank, removed
+      if (c.open_boundary->side == OpenBoundarySpec::Side::pressure)
+        head << ",mass_side_in,mass_side_out"; // through the open side, in and out
+    } else if (c.tank && c.tank->open_top)     // splashes thrown out of the tank, removed
       head << ",lost,mass_lost";
     const std::string header = head.str();
     std::string kept;
@@ -178,17 +180,26 @@ public:
       // weighted by the share of its lattice cell inside [x_in1, x_out0] (ramps of width dx at
       // both ends), so that a layer crossing into a buffer does not make it jump.
       double mass = 0, tank = 0;
+      // With an open side (Kind::side beyond y = W) the water is also weighed by its cell's
+      // share on the tank's side of that face.
       const double dx = c_.dx, a = ob->inflow_end(), b = ob->outflow_start();
+      const bool side = ob->side_open();
+      const double w = c_.tank->max[1], w0 = c_.tank->min[1] - 1;
       for (std::size_t i = 0; i < ps.size(); ++i) {
         if (ps.kind[i] == static_cast<std::uint8_t>(Kind::fluid))
           mass += ps.mass[i];
         if (ps.kind[i] == static_cast<std::uint8_t>(Kind::ghost))
           continue;
-        tank += cell_share(ps.pos[0][i], a, b, dx) * ps.mass[i];
+        double share = cell_share(ps.pos[0][i], a, b, dx);
+        if (side)
+          share *= cell_share(ps.pos[1][i], w0, w, dx);
+        tank += share * ps.mass[i];
       }
       const OpenBoundaryTotals &t = ob->totals();
       out_ << "," << mass << "," << tank << "," << t.mass_in << "," << t.mass_out << ","
            << t.mass_removed << "," << t.mass_lost << "," << t.lost;
+      if (side)
+        out_ << "," << t.mass_side_in << "," << t.mass_side_out;
     }
     out_ << "\n";
     out_.flush();

@@ -607,7 +607,7 @@ void read_snapshot(const std::filesystem::path &file, ParticleStore<D> &ps, Snap
   read_dataset(c, g, "mass", n, 0, mass);
   read_dataset(c, g, "kind", n, 0, kind);
   for (std::size_t i = 0; i < n; ++i)
-    if (kind[i] > static_cast<std::uint8_t>(Kind::outflow))
+    if (kind[i] > static_cast<std::uint8_t>(Kind::side))
       c.fail("invalid kind " + std::to_string(kind[i]) + " of particle " + std::to_string(i));
   read_dataset(c, g, "body", n, 0, body);
   read_dataset(c, g, "id", n, 0, id);

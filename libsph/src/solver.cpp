@@ -120,8 +120,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
     // can swing (the ramp, splashes) without reallocating during the run.
     std::size_t buffers = 0;
     for (auto k : ps_.kind)
-      buffers += k == static_cast<std::uint8_t>(Kind::inflow) ||
-                 k == static_cast<std::uint8_t>(Kind::outflow);
+      buffers += is_buffer(k);
     ps_.reserve_all(ps_.size() + 2 * buffers + 1024);
     if (ob_->apply(ps_, t_))
       ps_.set_layout(ps_.layout());
@@ -352,8 +351,7 @@ template <int D> void Solver<D>::evaluate(bool first_stage, double t) {
     const std::size_t n = ps_.size();
 #pragma omp parallel for schedule(static)
     for (std::size_t i = 0; i < n; ++i)
-      if (ps_.kind[i] == static_cast<std::uint8_t>(Kind::inflow) ||
-          ps_.kind[i] == static_cast<std::uint8_t>(Kind::outflow))
+      if (is_buffer(ps_.kind[i]))
         ps_.acc[0][i] = a;
   }
 }

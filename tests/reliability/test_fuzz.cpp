@@ -521,7 +521,7 @@ template <int D>::testing::AssertionResult read_all(const fs::path &f, const fs:
       if (!std::isfinite(x))
         return ::testing::AssertionFailure() << "accepted a non-finite position";
   for (auto k : ps.kind)
-    if (k > static_cast<std::uint8_t>(sph::Kind::outflow))
+    if (k > static_cast<std::uint8_t>(sph::Kind::side))
       return ::testing::AssertionFailure() << "accepted kind " << int(k);
   if (m.dimension != D)
     return ::testing::AssertionFailure() << "dimension " << m.dimension;

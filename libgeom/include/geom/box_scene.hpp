@@ -10,7 +10,7 @@
 namespace geom {
 
 struct FillReport {
-  std::size_t fluid = 0, ghost = 0, inflow = 0, outflow = 0;
+  std::size_t fluid = 0, ghost = 0, inflow = 0, outflow = 0, side = 0; // side: an open side
   std::size_t ghost_layers = 0; // layers of ghost particles behind each wall
   double c0 = 0, h = 0;
 };

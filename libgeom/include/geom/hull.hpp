@@ -136,7 +136,7 @@ Hull prepare_hull(const sph::Case &c);
 
 struct HullSceneReport {
   FillReport box; // the tank, its walls and buffers (fill_box_scene)
-  std::size_t fluid = 0, inflow = 0, outflow = 0, ghost_tank = 0, ghost_hull = 0;
+  std::size_t fluid = 0, inflow = 0, outflow = 0, side = 0, ghost_tank = 0, ghost_hull = 0;
   std::size_t removed_inside = 0; // fluid/buffer sites inside the hull
   std::size_t moved_out = 0;      // fluid sites closer than dx/2, moved out to dx/2
   std::size_t removed_close = 0;  // ... that could not be moved (concave corners), removed

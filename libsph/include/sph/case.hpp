@@ -52,6 +52,12 @@ struct OpenBoundarySpec {
   // wave leaves upstream; the buffer's velocity and hydrostatic level follow the level measured
   // just downstream of it (as ahead of a ship in a towing tank, where the water is free).
   enum class Inflow { fixed, characteristic } inflow = Inflow::fixed;
+  // The tank's y-max face (3D). wall: a free-slip wall. pressure: an open far-field side, a
+  // buffer 2h thick beyond it that holds the hydrostatic pressure below the still level, moves
+  // with the fluid's velocity just inside the face and lets water leave and enter through it
+  // (Kind::side), as the water beside a ship in open water is free to move sideways. A cut
+  // tank then does not choke: the blockage's rise ahead of the bow can leave sideways.
+  enum class Side { wall, pressure } side = Side::wall;
 };
 
 /// [[geometry.fluid]]: a block of fluid particles on the lattice.
@@ -230,7 +236,9 @@ template <int D> bool tank_wall(const Case &c, int d, bool max_face) {
   if (d == 0 && c.open_boundary.has_value())
     return false;
   if (max_face)
-    return !(d == D - 1 && c.tank->open_top);
+    return !(d == D - 1 && c.tank->open_top) &&
+           !(D == 3 && d == 1 && c.open_boundary.has_value() &&
+             c.open_boundary->side == OpenBoundarySpec::Side::pressure);
   return !(D == 3 && d == 1 && c.tank->symmetry_min_y);
 }
 

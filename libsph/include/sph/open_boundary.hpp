@@ -21,6 +21,17 @@
 //                 the buffer's fixed depth, and carries the hydrostatic pressure below the level
 //                 still + eta. A long wave from downstream (a ship's blockage wave) then leaves
 //                 upstream instead of being reflected.
+//   side = "pressure" (OpenBoundarySpec::Side, 3D): the tank's y-max face y = W is open, a far
+//                 field. Its buffer, the slab [W, W + L] (L: the wall layers, >= 2h) between the
+//                 two x buffers, holds side particles (Kind::side) with the hydrostatic density
+//                 below the still level, rates frozen, each moving at the fluid's velocity
+//                 Shepard-interpolated at (x, W - h, z) (zero normal gradient; one velocity per
+//                 column, so that the buffer moves as a block). Fluid beyond W becomes side; a side
+//                 particle that crosses back becomes fluid and leaves a new side particle L
+//                 further out, below the still level (Tafuni et al. 2018), so the buffer stays
+//                 full; one beyond W + L is removed. The inflow buffer spans the slab too (its
+//                 particles beyond W become side particles at x_in1), and side particles that
+//                 reach x_out0 become outflow particles.
 //   elsewhere:   a fluid-like particle outside the tank (a splash over a side wall, through the
 //                 floor or out of the inflow's upstream face) is removed and counted.
 //
@@ -77,10 +88,11 @@ inline double cell_share(double x, double a, double b, double dx) {
 
 /// Running totals of the open boundaries [kg] and particle counts.
 struct OpenBoundaryTotals {
-  double mass_in = 0;      // inflow -> fluid (through x_in1)
-  double mass_out = 0;     // fluid -> outflow (through x_out0)
-  double mass_removed = 0; // outflow particles leaving at x_out1
-  double mass_lost = 0;    // fluid-like particles leaving through any other face
+  double mass_in = 0;                         // inflow -> fluid (through x_in1)
+  double mass_out = 0;                        // fluid -> outflow (through x_out0)
+  double mass_removed = 0;                    // outflow particles leaving at x_out1
+  double mass_lost = 0;                       // fluid-like particles leaving through any other face
+  double mass_side_in = 0, mass_side_out = 0; // an open side: side -> fluid, fluid -> side
   std::uint64_t spawned = 0, removed = 0, lost = 0;
 };
 
@@ -111,6 +123,8 @@ public:
   /// The filter's time constant of the measured level [s].
   static constexpr double k_level_time = 0.1;
   double outflow_start() const { return x_out0_; }
+  /// True where the tank's y-max face is an open side (OpenBoundarySpec::Side::pressure).
+  bool side_open() const { return side_; }
 
 private:
   struct Site {
@@ -129,6 +143,17 @@ private:
   std::uint32_t next_id_ = 0;
   OpenBoundaryTotals tot_;
   std::vector<std::uint8_t> keep_; // scratch, kept between steps
+  // The open side (side_): its face W, buffer depth L, the smoothing length, and the scratch of
+  // its velocity interpolation (the fluid within 2h of the line y = W - h, binned in (x, z)).
+  bool side_ = false;
+  double y_side_ = 0, side_len_ = 0, h_ = 0, x_lo_ = 0, z_lo_ = 0;
+  struct Spawn {
+    std::array<Real, D> x, v;
+  };
+  std::vector<Spawn> spawn_;
+  std::vector<std::uint32_t> bin_start_, bin_index_, bin_cursor_;
+  /// Sets the side particles' velocity and hydrostatic density (see the top).
+  void side_state(ParticleStore<D> &ps);
   /// The characteristic inflow's buffer velocity for the stream velocity u (see the top).
   double characteristic_velocity(double u) const;
   /// The hydrostatic pressure at height z below the characteristic inflow's level.

@@ -24,7 +24,15 @@ enum class Kind : std::uint8_t {
   ghost = 1,   // fixed ghost particle inside a solid (Adami et al. 2012)
   inflow = 2,  // inflow buffer particle (paper Section 2.3)
   outflow = 3, // outflow buffer particle
+  side = 4,    // buffer particle of an open far-field side (OpenBoundarySpec::Side::pressure)
 };
+
+/// Buffer particles (inflow, outflow, side): their rates are frozen, the open boundary sets them.
+constexpr bool is_buffer(std::uint8_t k) {
+  return k == static_cast<std::uint8_t>(Kind::inflow) ||
+         k == static_cast<std::uint8_t>(Kind::outflow) ||
+         k == static_cast<std::uint8_t>(Kind::side);
+}
 
 constexpr std::string_view kind_name(Kind k) {
   switch (k) {
@@ -32,6 +40,7 @@ constexpr std::string_view kind_name(Kind k) {
   case Kind::ghost: return "ghost";
   case Kind::inflow: return "inflow";
   case Kind::outflow: return "outflow";
+  case Kind::side: return "side";
   }
   return "unknown";
 }
