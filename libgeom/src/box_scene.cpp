@@ -71,8 +71,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
   g = std::sqrt(g);
   const int layers = static_cast<int>(std::ceil(2 * h / dx - 1e-9));
   const double vol = std::pow(dx, D);
-  const bool side_open = D == 3 && c.tank && c.open_boundary &&
-                         c.open_boundary->side == sph::OpenBoundarySpec::Side::pressure;
+  const bool side_open = sph::side_open<D>(c);
 
   // Lattice: sites at origin + (k + 1/2) dx, aligned with the tank's inner faces.
   sph::Vec3d lo{}, hi{};
@@ -131,7 +130,7 @@ template <int D> ParticleStore<D> fill_box_scene(const Case &c, FillReport *repo
                    (D == 3 && c.tank->symmetry_min_y && x[1] < c.tank->min[1]));
     // An open far-field side (open_boundary.side = "pressure"): the wall layers beyond the
     // y-max face are a buffer of the water the fluid blocks hold just inside the face.
-    const bool side_zone = D == 3 && side_open && x[1] > c.tank->max[1] && x[0] >= c.tank->min[0] &&
+    const bool side_zone = side_open && x[1] > c.tank->max[1] && x[0] >= c.tank->min[0] &&
                            x[0] <= c.tank->max[0] && x[D - 1] >= c.tank->min[D - 1];
     double xq[D]; // where the fluid blocks and the hydrostatic pressure are read
     for (int d = 0; d < D; ++d)

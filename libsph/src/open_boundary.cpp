@@ -63,7 +63,7 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
   g_ = g;
   for (int d = 1; d < D - 1; ++d) // the slab's plan area per unit length (3D: the width)
     plan_width_ *= tank.max[d] - tank.min[d];
-  side_ = D == 3 && ob.side == OpenBoundarySpec::Side::pressure;
+  side_ = sph::side_open<D>(c);
   if (side_) { // the buffer is the wall layers' slab; beyond it a side particle is removed
     y_side_ = tank.max[1];
     side_len_ = std::ceil(2 * c.h_over_dx - 1e-9) * c.dx;
@@ -71,6 +71,9 @@ OpenBoundary<D>::OpenBoundary(const Case &c, const ParticleStore<D> &ps,
     exit_.hi[1] = exit_.over_hi[1] = y_side_ + side_len_ + dx_;
     x_lo_ = x_in0_ - dx_;
     z_lo_ = tank.min[D - 1] - dx_;
+    const double inv = 1 / (2 * h_); // bins of 2h up to the tank's top (splashes in the top row)
+    side_nx_ = long((x_out1_ + 2 * h_ - x_lo_) * inv) + 1;
+    side_nz_ = long((tank.max[D - 1] - z_lo_) * inv) + 1;
   }
   for (std::size_t i = 0; i < ps.size(); ++i) {
     if (ps.kind[i] != k_inflow || ps.pos[0][i] > x_up + 0.25 * dx_)
@@ -176,6 +179,12 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
       Real(characteristic_ ? characteristic_velocity(stream_velocity(t)) : stream_velocity(t));
   keep_.assign(n, 1);
   bool removed = false;
+  auto remove = [&](std::size_t i) { // leaves through a buffer's far face
+    keep_[i] = 0;
+    removed = true;
+    tot_.mass_removed += ps.mass[i];
+    ++tot_.removed;
+  };
   double x_up = std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < n; ++i) {
     std::uint8_t &k = ps.kind[i];
@@ -213,24 +222,19 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
         // the outlet.
         // Keeping the entry density instead leaves the level free to drift (measured: the tank's
         // mass drifted by -0.7 % in 2D and +2.9 % in 3D over five flow-through times).
-        const double p = std::max(0.0, rho0_g_ * (level_ - double(ps.pos[D - 1][i])));
-        ps.rho[i] = Real(rho0_ + p * inv_c02_);
+        ps.rho[i] = hydrostatic_density(level_, ps.pos[D - 1][i]);
       } else if (beyond_side) { // out through the open side (side_state sets its state)
         k = k_side;
         tot_.mass_side_out += ps.mass[i];
       }
     } else if (k == k_outflow) {
       if (x >= x_out1_ || (side_ && double(ps.pos[1][i]) >= y_side_ + side_len_)) {
-        keep_[i] = 0;
-        removed = true;
-        tot_.mass_removed += ps.mass[i];
-        ++tot_.removed;
+        remove(i);
       }
     } else if (k == k_side) {
       if (x >= x_out0_) { // on into the outflow, as the fluid beside it
         k = k_outflow;
-        const double p = std::max(0.0, rho0_g_ * (level_ - double(ps.pos[D - 1][i])));
-        ps.rho[i] = Real(rho0_ + p * inv_c02_);
+        ps.rho[i] = hydrostatic_density(level_, ps.pos[D - 1][i]);
       } else if (!beyond_side) { // in through the open side: fluid, and a new one L further out
         k = k_fluid;
         tot_.mass_side_in += ps.mass[i];
@@ -244,10 +248,7 @@ template <int D> bool OpenBoundary<D>::apply(ParticleStore<D> &ps, double t) {
           spawn_.push_back(sp);
         }
       } else if (double(ps.pos[1][i]) >= y_side_ + side_len_) {
-        keep_[i] = 0;
-        removed = true;
-        tot_.mass_removed += ps.mass[i];
-        ++tot_.removed;
+        remove(i);
       }
     }
   }
@@ -306,11 +307,7 @@ template <int D> void OpenBoundary<D>::side_state(ParticleStore<D> &ps) {
   auto near = [&](std::size_t i) {
     return ps.kind[i] == k_fluid && std::abs(double(ps.pos[1][i]) - y_ref) < r;
   };
-  double z_hi = z_lo_;
-  for (std::size_t i = 0; i < n; ++i)
-    if (near(i))
-      z_hi = std::max(z_hi, double(ps.pos[D - 1][i]));
-  const long nx = long((x_out1_ + r - x_lo_) * inv) + 1, nz = long((z_hi - z_lo_) * inv) + 1;
+  const long nx = side_nx_, nz = side_nz_;
   auto cell = [&](double x, double z) {
     const long cx = std::clamp(long(std::floor((x - x_lo_) * inv)), 0L, nx - 1);
     const long cz = std::clamp(long(std::floor((z - z_lo_) * inv)), 0L, nz - 1);
@@ -335,8 +332,7 @@ template <int D> void OpenBoundary<D>::side_state(ParticleStore<D> &ps) {
     if (ps.kind[i] != k_side)
       continue;
     const double x = ps.pos[0][i], z = ps.pos[D - 1][i];
-    const double p = std::max(0.0, rho0_g_ * (still_ - z)); // the hydrostatic still level
-    ps.rho[i] = Real(rho0_ + p * inv_c02_);
+    ps.rho[i] = hydrostatic_density(still_, z);
     const long c0 = cell(x, z), cx = c0 % nx, cz = c0 / nx;
     double sum = 0, v[D] = {};
     for (long jz = std::max(0L, cz - 1); jz <= std::min(nz - 1, cz + 1); ++jz)

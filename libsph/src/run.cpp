@@ -97,7 +97,7 @@ public:
       head << ",reflected";
     if (c.open_boundary) { // Section 2.3: mass in the tank and through the buffers [kg]
       head << ",mass_fluid,mass_tank,mass_in,mass_out,mass_removed,mass_lost,lost";
-      if (c.open_boundary->side == OpenBoundarySpec::Side::pressure)
+      if (side_open<D>(c))
         head << ",mass_side_in,mass_side_out"; // through the open side, in and out
     } else if (c.tank && c.tank->open_top)     // splashes thrown out of the tank, removed
       head << ",lost,mass_lost";

@@ -230,15 +230,19 @@ double sound_speed(const Case &c);
 /// Whether the tank has a wall at the min face (max_face false) or the max face of axis d of a
 /// D-dimensional scene: not along x where the open boundaries run, not at a symmetry plane, not
 /// at an open top. False without a tank.
+/// True where the case opens the tank's y-max face (open_boundary.side = "pressure", 3D).
+template <int D> bool side_open(const Case &c) {
+  return D == 3 && c.tank && c.open_boundary &&
+         c.open_boundary->side == OpenBoundarySpec::Side::pressure;
+}
+
 template <int D> bool tank_wall(const Case &c, int d, bool max_face) {
   if (!c.tank)
     return false;
   if (d == 0 && c.open_boundary.has_value())
     return false;
   if (max_face)
-    return !(d == D - 1 && c.tank->open_top) &&
-           !(D == 3 && d == 1 && c.open_boundary.has_value() &&
-             c.open_boundary->side == OpenBoundarySpec::Side::pressure);
+    return !(d == D - 1 && c.tank->open_top) && !(d == 1 && side_open<D>(c));
   return !(D == 3 && d == 1 && c.tank->symmetry_min_y);
 }
 

@@ -147,6 +147,7 @@ private:
   // its velocity interpolation (the fluid within 2h of the line y = W - h, binned in (x, z)).
   bool side_ = false;
   double y_side_ = 0, side_len_ = 0, h_ = 0, x_lo_ = 0, z_lo_ = 0;
+  long side_nx_ = 1, side_nz_ = 1; // its bins along x and z
   struct Spawn {
     std::array<Real, D> x, v;
   };
@@ -156,6 +157,10 @@ private:
   void side_state(ParticleStore<D> &ps);
   /// The characteristic inflow's buffer velocity for the stream velocity u (see the top).
   double characteristic_velocity(double u) const;
+  /// The density of the hydrostatic pressure at height z below `level` (0 above it).
+  Real hydrostatic_density(double level, double z) const {
+    return Real(rho0_ + std::max(0.0, rho0_g_ * (level - z)) * inv_c02_);
+  }
   /// The hydrostatic pressure at height z below the characteristic inflow's level.
   double buffer_pressure(double z) const { return std::max(0.0, rho0_g_ * (still_ + eta_ - z)); }
 };
