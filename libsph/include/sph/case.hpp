@@ -227,15 +227,15 @@ Case parse_case(const std::string &text, const std::filesystem::path &name);
 /// c0 of Eq. 2 (or the explicit sound_speed).
 double sound_speed(const Case &c);
 
-/// Whether the tank has a wall at the min face (max_face false) or the max face of axis d of a
-/// D-dimensional scene: not along x where the open boundaries run, not at a symmetry plane, not
-/// at an open top. False without a tank.
 /// True where the case opens the tank's y-max face (open_boundary.side = "pressure", 3D).
 template <int D> bool side_open(const Case &c) {
   return D == 3 && c.tank && c.open_boundary &&
          c.open_boundary->side == OpenBoundarySpec::Side::pressure;
 }
 
+/// Whether the tank has a wall at the min face (max_face false) or the max face of axis d of a
+/// D-dimensional scene: not along x where the open boundaries run, not at a symmetry plane, not
+/// at an open top, not at an open side (side_open). False without a tank.
 template <int D> bool tank_wall(const Case &c, int d, bool max_face) {
   if (!c.tank)
     return false;
