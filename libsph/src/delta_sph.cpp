@@ -12,6 +12,9 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 #include <limits>
 #include <numbers>
 #include <type_traits>
@@ -87,8 +90,9 @@ inline constexpr auto set_bit_offsets = [] {
 /// Per-thread contiguous copy of a cell's pair candidates, padded to whole SIMD blocks with
 /// far-away dummies (zero volume and weights), so that a pair loop is branch-free SIMD with no
 /// remainder. Two ways to fill it:
-/// - fill(): the particles of the neighbour rows for which keep(j) holds and that lie within the
-///   support of the box around the cell's particles (the ghost pass, which keeps fluid only);
+/// - fill(): the particles of the neighbour rows (the ghost pass: only the fluid-like ones) that
+/// lie within the
+///   support of the box around the cell's particles, with AVX-512 16 at a time (compressed);
 /// - fill_blocks(): whole groups of consecutive particles of each neighbour cell, one SIMD block
 ///   each, with their bounding boxes. The cells are in Z-order, so a group is compact, and
 ///   reach() lists the blocks within a particle's support: the loop skips the rest (in the 3D
@@ -159,11 +163,11 @@ template <int D> struct CandidatePack {
     return m;
   }
 
-  /// Fills the pack from the rows with the j for which keep(j) holds and that lie within
-  /// `support2` of the box [lo, hi]; returns the padded size.
-  template <unsigned Fields, class Keep>
+  /// Fills the pack from the rows with their particles that lie within `support2` of the box
+  /// [lo, hi] (with kind != nullptr: only the fluid-like ones); returns the padded size.
+  template <unsigned Fields>
   std::ptrdiff_t fill(const Sources<D> &src, const IndexRange *rows, int nr, const Real *lo,
-                      const Real *hi, Real support2, Keep &&keep) {
+                      const Real *hi, Real support2, const std::uint8_t *kind = nullptr) {
     n = 0;
     // Near a symmetry plane, a second sweep packs the mirror images: y -> 2 y0 - y, and the y
     // components of velocity and density gradient change sign.
@@ -173,6 +177,12 @@ template <int D> struct CandidatePack {
         reserve_for(n + (rows[r].end - rows[r].begin) + lanes);
         const Real sign = sweep == 0 ? Real(1) : Real(-1);
         const Real shift = sweep == 0 ? Real(0) : Real(2) * src.mirror_y;
+#if defined(__AVX512F__)
+        if constexpr (lanes == 16) {
+          fill_row_avx512<Fields>(src, rows[r], lo, hi, support2, kind, sign, shift);
+          continue;
+        }
+#endif
         for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
           Real dist2 = 0;
           for (int d = 0; d < D; ++d) {
@@ -180,7 +190,7 @@ template <int D> struct CandidatePack {
             const Real e = std::max({lo[d] - xj, xj - hi[d], Real(0)});
             dist2 += e * e;
           }
-          if (!(dist2 < support2) || !keep(j))
+          if (!(dist2 < support2) || (kind != nullptr && !is_fluid_like(kind[j])))
             continue;
           put<Fields>(n++, src, j, sign, shift);
         }
@@ -191,6 +201,63 @@ template <int D> struct CandidatePack {
       put_dummy(n);
     return static_cast<std::ptrdiff_t>(n);
   }
+
+#if defined(__AVX512F__)
+  /// fill()'s loop over one row, 16 candidates at a time: the same test and the same values in
+  /// the same order, the kept lanes compressed into the pack (a register compress, then one
+  /// store: Zen 4's compress to memory is slow). Needs room for n + row length + 16.
+  template <unsigned Fields>
+  void fill_row_avx512(const Sources<D> &src, IndexRange row, const Real *lo, const Real *hi,
+                       Real support2, const std::uint8_t *kind, Real sign, Real shift) {
+    const __m512 zero = _mm512_setzero_ps(), vsign = _mm512_set1_ps(sign),
+                 vshift = _mm512_set1_ps(shift), vs2 = _mm512_set1_ps(support2);
+    for (std::uint32_t j = row.begin; j < row.end; j += 16) {
+      const std::uint32_t left = row.end - j;
+      const __mmask16 valid = left >= 16 ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1);
+      __m512 xs[D], dist2 = zero;
+      for (int d = 0; d < D; ++d) {
+        xs[d] = _mm512_maskz_loadu_ps(valid, src.X[d] + j);
+        if (d == 1)
+          xs[d] = _mm512_add_ps(vshift, _mm512_mul_ps(vsign, xs[d]));
+        const __m512 e = _mm512_max_ps(_mm512_max_ps(_mm512_sub_ps(_mm512_set1_ps(lo[d]), xs[d]),
+                                                     _mm512_sub_ps(xs[d], _mm512_set1_ps(hi[d]))),
+                                       zero);
+        dist2 = _mm512_add_ps(dist2, _mm512_mul_ps(e, e));
+      }
+      __mmask16 keep = _mm512_mask_cmp_ps_mask(valid, dist2, vs2, _CMP_LT_OQ);
+      if (kind != nullptr && keep != 0) {
+        alignas(16) std::uint8_t kb[16] = {};
+        std::memcpy(kb, kind + j, std::min<std::uint32_t>(left, 16));
+        const __m512i k32 = _mm512_cvtepu8_epi32(_mm_load_si128(reinterpret_cast<__m128i *>(kb)));
+        keep &= _mm512_cmpneq_epi32_mask(k32, _mm512_set1_epi32(int(Kind::ghost)));
+      }
+      if (keep == 0)
+        continue;
+      auto put16 = [&](std::vector<Real> &dst, __m512 v) {
+        _mm512_storeu_ps(dst.data() + n, _mm512_maskz_compress_ps(keep, v));
+      };
+      auto load = [&](const Real *a) { return _mm512_maskz_loadu_ps(valid, a + j); };
+      for (int d = 0; d < D; ++d) {
+        put16(x[d], xs[d]);
+        const __m512 sd = d == 1 ? vsign : _mm512_set1_ps(1);
+        if constexpr ((Fields & pk_vel) != 0)
+          put16(u[d], _mm512_mul_ps(sd, load(src.U[d])));
+        if constexpr ((Fields & pk_grad) != 0)
+          put16(g[d], _mm512_mul_ps(sd, load(src.G[d])));
+      }
+      const __m512 rj = _mm512_mask_loadu_ps(_mm512_set1_ps(1), valid, src.rho + j);
+      put16(rho, rj);
+      put16(vol, _mm512_div_ps(load(src.mass), rj));
+      if constexpr ((Fields & pk_p) != 0)
+        put16(p, load(src.p));
+      if constexpr ((Fields & pk_weights) != 0) {
+        put16(wf, load(src.wf));
+        put16(wv, load(src.wv));
+      }
+      n += static_cast<std::size_t>(std::popcount(static_cast<unsigned>(keep)));
+    }
+  }
+#endif
 
   bool cull = false; // from the grid (CellGrid::block_culling), at each prepare()
 
@@ -204,7 +271,7 @@ template <int D> struct CandidatePack {
       const int nc = grid.neighbour_cells(cell, cells);
       fill_blocks<Fields>(src, cells, nc, lo, hi, support2);
     } else {
-      fill<Fields>(src, rows, nr, lo, hi, support2, [](std::uint32_t) { return true; });
+      fill<Fields>(src, rows, nr, lo, hi, support2);
       all_blocks = static_cast<std::uint32_t>(n / lanes);
       for (std::uint32_t b = 0; b < all_blocks; ++b)
         active[b] = b * static_cast<std::uint32_t>(lanes);
@@ -365,6 +432,80 @@ double smallest_eigenvalue_sym3(const std::array<double, 6> &m) {
   return q + 2.0 * p * std::cos(phi + 2.0 * std::numbers::pi / 3.0);
 }
 
+namespace {
+
+/// g(t) = cos(2 asin(t)/3 + 2 pi/3) on t in [0, 1]: the closed form's cos(acos(r)/3 + 2 pi/3)
+/// with r = 1 - 2 t^2. g is analytic in t (the square-root branch of acos at r = 1 is t itself),
+/// so its Chebyshev interpolant at 16 nodes is within 1e-14 of it. Built once, at load time.
+struct EigenCosFit {
+  static constexpr int n = 16;
+  std::array<double, n> c{};
+  EigenCosFit() {
+    const double pi = std::numbers::pi;
+    std::array<double, n> f{};
+    for (int k = 0; k < n; ++k) {
+      const double s = std::cos(pi * (k + 0.5) / n); // node in [-1, 1]; t = (s + 1)/2
+      f[k] = std::cos(2.0 * std::asin(0.5 * (s + 1.0)) / 3.0 + 2.0 * pi / 3.0);
+    }
+    for (int j = 0; j < n; ++j) {
+      double sum = 0;
+      for (int k = 0; k < n; ++k)
+        sum += f[k] * std::cos(pi * j * (k + 0.5) / n);
+      c[j] = (j == 0 ? 1.0 : 2.0) * sum / n;
+    }
+  }
+  /// Clenshaw's sum of the series at t.
+  double operator()(double t) const {
+    const double s = 2.0 * t - 1.0, s2 = 2.0 * s;
+    double b1 = 0, b2 = 0;
+    for (int j = n - 1; j >= 1; --j) {
+      const double b0 = c[j] + s2 * b1 - b2;
+      b2 = b1;
+      b1 = b0;
+    }
+    return c[0] + s * b1 - b2;
+  }
+};
+const EigenCosFit eigen_cos_fit;
+
+} // namespace
+
+namespace {
+
+/// The smallest eigenvalue of [[a, d, f], [d, b, e], [f, e, c]] by the closed form of
+/// smallest_eigenvalue_sym3 with the series for its cosine: branch-free, so that a loop over
+/// particles vectorises.
+[[gnu::always_inline]] inline double eigen3_fast(double a, double b, double c, double d, double e,
+                                                 double f) {
+  const double p1 = d * d + e * e + f * f;
+  const double q = (a + b + c) / 3.0;
+  const double aq = a - q, bq = b - q, cq = c - q;
+  const double p2 = aq * aq + bq * bq + cq * cq + 2.0 * p1;
+  const double p = std::sqrt(p2 / 6.0), inv_p = 1.0 / p;
+  // det((B - q I)/p), the closed form's detb.
+  const double detb = (aq * (bq * cq - e * e) - d * (d * cq - e * f) + f * (d * e - bq * f)) *
+                      (inv_p * inv_p * inv_p);
+  const double r = std::min(std::max(0.5 * detb, -1.0), 1.0);
+  const double lam = q + 2.0 * p * eigen_cos_fit(std::sqrt(0.5 * (1.0 - r)));
+  // Diagonal: the closed form's shortcut.
+  const bool diagonal = p1 < 1e-30 * (a * a + b * b + c * c + 1e-300);
+  return diagonal ? std::min(std::min(a, b), c) : lam;
+}
+
+/// Within 1e-6 of a threshold lambda is compared with: there the closed form decides.
+inline bool near_lambda_threshold(double lam) {
+  return std::abs(lam - lambda_renormalise) < 1e-6 ||
+         std::abs(lam - double(lambda_surface)) < 1e-6 ||
+         std::abs(lam - double(lambda_interior)) < 1e-6;
+}
+
+} // namespace
+
+double smallest_eigenvalue_sym3_fast(const std::array<double, 6> &m) {
+  const double lam = eigen3_fast(m[0], m[3], m[5], m[1], m[4], m[2]);
+  return near_lambda_threshold(lam) ? smallest_eigenvalue_sym3(m) : lam;
+}
+
 template <int D> void equation_of_state(ParticleStore<D> &ps, const Physics &phy) {
   const Real c2 = Real(phy.c0 * phy.c0), rho0 = Real(phy.rho0), pb = Real(phy.p_background);
   const std::size_t n = ps.size();
@@ -427,8 +568,8 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     }
     // Only fluid-like particles enter the Shepard sums: the pack holds only them.
     thread_local CandidatePack<D> pack;
-    const std::ptrdiff_t np = pack.template fill<pk_vel | pk_p>(
-        src, rows, nr, lo, hi, s2, [&](std::uint32_t j) { return !is_ghost(j); });
+    const std::ptrdiff_t np =
+        pack.template fill<pk_vel | pk_p>(src, rows, nr, lo, hi, s2, ps.kind.data());
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
     const Real *__restrict pj = pack.p.data(), *__restrict rhoj = pack.rho.data();
@@ -473,6 +614,32 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
   });
 }
 
+/// Per-thread sums of one cell's particles for the density-gradient pass (B's six entries and
+/// G's three), solved together after the cell's pair loops. The vectors only grow.
+struct RenormalisationSums {
+  std::array<std::vector<Real>, 9> s;
+  Real *v[9] = {};
+  std::vector<double> lam;
+  std::vector<std::uint32_t> idx;
+  std::size_t n = 0;
+  void start(std::size_t cap) {
+    if (idx.size() < cap) {
+      for (auto &x : s)
+        x.resize(cap);
+      lam.resize(cap);
+      idx.resize(cap);
+    }
+    for (int c = 0; c < 9; ++c)
+      v[c] = s[c].data();
+    n = 0;
+  }
+  void put(std::uint32_t i, const std::array<Real, 9> &x) {
+    for (int c = 0; c < 9; ++c)
+      v[c][n] = x[c];
+    idx[n++] = i;
+  }
+};
+
 // Renormalisation matrix B_i = sum_j (r_j - r_i) (x) grad_i W_ij V_j (symmetric for a radial
 // kernel), raw gradient G_i = sum_j (rho_j - rho_i) grad_i W_ij V_j, and <grad rho>^L = B^-1 G.
 // lambda_i is B's smallest eigenvalue (Marrone et al. 2010), the normal -sum grad_i W_ij V_j.
@@ -495,6 +662,8 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
       return;
     thread_local CandidatePack<D> pack;
     pack.template prepare<0>(src, grid, cell, rows, nr, lo, hi, s2);
+    thread_local RenormalisationSums fin;
+    fin.start(cr.end - cr.begin);
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
     const Real *__restrict rhoj = pack.rho.data(), *__restrict volj = pack.vol.data();
@@ -544,25 +713,41 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
         bzz = -stdx::reduce(vzz);
         gz = -stdx::reduce(vgz);
       }
-      double lam;
       if constexpr (D == 2) {
-        lam = smallest_eigenvalue_sym2(bxx, bxy, byy);
+        const double lam = smallest_eigenvalue_sym2(bxx, bxy, byy);
         const double det = double(bxx) * byy - double(bxy) * bxy;
-        if (lam > 0.05 && std::abs(det) > 1e-12) {
+        if (lam > lambda_renormalise && std::abs(det) > 1e-12) {
           ps.grad_rho[0][i] = Real((byy * gx - bxy * gy) / det);
           ps.grad_rho[1][i] = Real((-bxy * gx + bxx * gy) / det);
         } else {
           ps.grad_rho[0][i] = gx;
           ps.grad_rho[1][i] = gy;
         }
+        ps.lambda[i] = Real(lam);
       } else {
-        lam = smallest_eigenvalue_sym3({bxx, bxy, bxz, byy, byz, bzz});
+        // The 3D matrices are solved after the cell's pair loops, lambda in one vector loop.
+        fin.put(i, {bxx, bxy, bxz, byy, byz, bzz, gx, gy, gz});
+      }
+    }
+    if constexpr (D == 3) {
+      const std::size_t m = fin.n;
+      Real *const *v = fin.v;
+      double *__restrict lam = fin.lam.data();
+#pragma omp simd
+      for (std::size_t k = 0; k < m; ++k)
+        lam[k] = eigen3_fast(v[0][k], v[3][k], v[5][k], v[1][k], v[4][k], v[2][k]);
+      for (std::size_t k = 0; k < m; ++k) {
+        const std::uint32_t i = fin.idx[k];
+        const Real bxx = v[0][k], bxy = v[1][k], bxz = v[2][k], byy = v[3][k], byz = v[4][k],
+                   bzz = v[5][k], gx = v[6][k], gy = v[7][k], gz = v[8][k];
+        if (near_lambda_threshold(lam[k]))
+          lam[k] = smallest_eigenvalue_sym3({bxx, bxy, bxz, byy, byz, bzz});
         // Inverse through the adjugate.
         const double c00 = double(byy) * bzz - double(byz) * byz;
         const double c01 = double(bxz) * byz - double(bxy) * bzz;
         const double c02 = double(bxy) * byz - double(bxz) * byy;
         const double det = bxx * c00 + bxy * c01 + bxz * c02;
-        if (lam > 0.05 && std::abs(det) > 1e-12) {
+        if (lam[k] > lambda_renormalise && std::abs(det) > 1e-12) {
           const double c11 = double(bxx) * bzz - double(bxz) * bxz;
           const double c12 = double(bxz) * bxy - double(bxx) * byz;
           const double c22 = double(bxx) * byy - double(bxy) * bxy;
@@ -575,8 +760,8 @@ void density_gradient(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendl
           ps.grad_rho[1][i] = gy;
           ps.grad_rho[2][i] = gz;
         }
+        ps.lambda[i] = Real(lam[k]);
       }
-      ps.lambda[i] = Real(lam);
     }
   });
 }

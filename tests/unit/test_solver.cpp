@@ -216,6 +216,41 @@ TEST(Eigenvalue, Sym3KnownMatrices) {
               sph::smallest_eigenvalue_sym2(5, 2, 2), 1e-12);
 }
 
+// The density-gradient pass's eigenvalue (no acos, cos) against the closed form: within 1e-10 on
+// well separated spectra, 1e-7 where two eigenvalues meet (both methods lose digits there), and
+// equal to the last bit within 1e-6 of each threshold lambda is compared with.
+TEST(Eigenvalue, Sym3FastAgreesWithClosedForm) {
+  std::mt19937 rng(2026);
+  std::uniform_real_distribution<double> eig(-0.5, 2.0), ang(0.0, 6.283), ax(-1.0, 1.0);
+  double worst = 0;
+  for (int k = 0; k < 20000; ++k) {
+    std::array<double, 3> l = {eig(rng), eig(rng), eig(rng)};
+    const auto m = rotated(l, {ax(rng), ax(rng), ax(rng) + 1e-3}, ang(rng));
+    std::sort(l.begin(), l.end());
+    const double gap = std::min(l[1] - l[0], l[2] - l[1]);
+    const double fast = sph::smallest_eigenvalue_sym3_fast(m);
+    const double exact = sph::smallest_eigenvalue_sym3(m);
+    ASSERT_NEAR(fast, exact, gap > 1e-3 ? 1e-10 : 1e-7) << l[0] << " " << l[1] << " " << l[2];
+    if (gap > 1e-3)
+      worst = std::max(worst, std::abs(fast - exact));
+  }
+  EXPECT_LT(worst, 1e-11);
+  for (const double t :
+       {sph::lambda_renormalise, double(sph::lambda_surface), double(sph::lambda_interior)})
+    for (const double off : {-9e-7, -1e-9, 0.0, 1e-9, 9e-7})
+      for (double th : {0.1, 0.7, 2.0}) {
+        const auto m = rotated({t + off, 1.0, 1.2}, {1.0, 2.0, -0.5}, th);
+        EXPECT_EQ(sph::smallest_eigenvalue_sym3_fast(m), sph::smallest_eigenvalue_sym3(m))
+            << t << " " << off << " " << th;
+      }
+  for (const auto &m : {std::array<double, 6>{3, 0, 0, 1, 0, 2},
+                        {2, -1, 0, 2, -1, 2},
+                        {1, 1, 1, 1, 1, 1},
+                        {2, 1, 1, 2, 1, 2},
+                        {0, 2, 0, 0, 0, 1}})
+    EXPECT_NEAR(sph::smallest_eigenvalue_sym3_fast(m), sph::smallest_eigenvalue_sym3(m), 1e-12);
+}
+
 // ---------------------------------------------------------------------------------------------
 // (b) Renormalised density gradient and lambda on a lattice block (no solids: all faces free)
 

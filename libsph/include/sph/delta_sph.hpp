@@ -100,5 +100,14 @@ double smallest_eigenvalue_sym3(const std::array<double, 6> &m);
 /// Free-surface thresholds of Marrone et al. (2010) on lambda.
 inline constexpr Real lambda_surface = Real(0.2);
 inline constexpr Real lambda_interior = Real(0.75);
+/// Below this lambda the density gradient is left unrenormalised (B is near singular there).
+inline constexpr double lambda_renormalise = 0.05;
+
+/// smallest_eigenvalue_sym3 without acos and cos (the density-gradient pass's): the closed form's
+/// cos(acos(r)/3 + 2 pi/3) from a Chebyshev series in sqrt((1 - r)/2), within 1e-13 of it. Within
+/// 1e-6 of a threshold lambda is compared with (lambda_renormalise, lambda_surface,
+/// lambda_interior) it returns smallest_eigenvalue_sym3 itself: every decision is the closed
+/// form's.
+double smallest_eigenvalue_sym3_fast(const std::array<double, 6> &m);
 
 } // namespace sph
