@@ -43,18 +43,22 @@ template <int D> struct WendlandC2 {
   }
 
   /// W as a function of r^2 (zero outside the support).
+  // Outside the support (q >= 2) 1 - q/2 is clamped to 0: one max, where a select on
+  // r^2 < (2h)^2 took a compare, a mask inversion and a blend in the SIMD loops.
   template <class T> T W_of(T r2) const {
+    using std::max;
     using std::sqrt;
     const T q = sqrt(r2) * inv_h;
-    const T t = Real(1) - Real(0.5) * q;
-    return kernel_detail::select(r2 < support2, a * t * t * t * t * (Real(2) * q + Real(1)), T(0));
+    const T t = max(Real(1) - Real(0.5) * q, T(0));
+    return a * t * t * t * t * (Real(2) * q + Real(1));
   }
   /// F of grad_i W_ij = (r_i - r_j) F, as a function of r^2 (zero outside the support).
   template <class T> T F_of(T r2) const {
+    using std::max;
     using std::sqrt;
     const T q = sqrt(r2) * inv_h;
-    const T t = Real(1) - Real(0.5) * q;
-    return kernel_detail::select(r2 < support2, f * t * t * t, T(0));
+    const T t = max(Real(1) - Real(0.5) * q, T(0));
+    return f * t * t * t;
   }
   Real W(Real r2) const { return W_of(r2); }
   Real F(Real r2) const { return F_of(r2); }
