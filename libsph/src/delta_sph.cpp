@@ -90,9 +90,8 @@ inline constexpr auto set_bit_offsets = [] {
 /// Per-thread contiguous copy of a cell's pair candidates, padded to whole SIMD blocks with
 /// far-away dummies (zero volume and weights), so that a pair loop is branch-free SIMD with no
 /// remainder. Two ways to fill it:
-/// - fill(): the particles of the neighbour rows (the ghost pass: only the fluid-like ones) that
-/// lie within the
-///   support of the box around the cell's particles, with AVX-512 16 at a time (compressed);
+/// - fill(): the particles of the neighbour rows (for the ghost pass only the fluid-like ones)
+///   within the support of the box around the cell's particles; with AVX-512 16 at a time;
 /// - fill_blocks(): whole groups of consecutive particles of each neighbour cell, one SIMD block
 ///   each, with their bounding boxes. The cells are in Z-order, so a group is compact, and
 ///   reach() lists the blocks within a particle's support: the loop skips the rest (in the 3D
@@ -203,9 +202,10 @@ template <int D> struct CandidatePack {
   }
 
 #if defined(__AVX512F__)
-  /// fill()'s loop over one row, 16 candidates at a time: the same test and the same values in
-  /// the same order, the kept lanes compressed into the pack (a register compress, then one
-  /// store: Zen 4's compress to memory is slow). Needs room for n + row length + 16.
+  /// fill()'s loop over one row, 16 candidates at a time: the same test (but for the rounding of
+  /// the box distance, which the scalar loop may fuse) and the same values in the same order, the
+  /// kept lanes compressed into the pack (a register compress, then one store: Zen 4's compress
+  /// to memory is slow). Needs room for n + row length + 16.
   template <unsigned Fields>
   void fill_row_avx512(const Sources<D> &src, IndexRange row, const Real *lo, const Real *hi,
                        Real support2, const std::uint8_t *kind, Real sign, Real shift) {
@@ -468,10 +468,6 @@ struct EigenCosFit {
 };
 const EigenCosFit eigen_cos_fit;
 
-} // namespace
-
-namespace {
-
 /// The smallest eigenvalue of [[a, d, f], [d, b, e], [f, e, c]] by the closed form of
 /// smallest_eigenvalue_sym3 with the series for its cosine: branch-free, so that a loop over
 /// particles vectorises.
@@ -614,6 +610,8 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
   });
 }
 
+namespace {
+
 /// Per-thread sums of one cell's particles for the density-gradient pass (B's six entries and
 /// G's three), solved together after the cell's pair loops. The vectors only grow.
 struct RenormalisationSums {
@@ -639,6 +637,8 @@ struct RenormalisationSums {
     idx[n++] = i;
   }
 };
+
+} // namespace
 
 // Renormalisation matrix B_i = sum_j (r_j - r_i) (x) grad_i W_ij V_j (symmetric for a radial
 // kernel), raw gradient G_i = sum_j (rho_j - rho_i) grad_i W_ij V_j, and <grad rho>^L = B^-1 G.

@@ -104,8 +104,8 @@ inline constexpr Real lambda_interior = Real(0.75);
 inline constexpr double lambda_renormalise = 0.05;
 
 /// smallest_eigenvalue_sym3 without acos and cos (the density-gradient pass's): the closed form's
-/// cos(acos(r)/3 + 2 pi/3) from a Chebyshev series in sqrt((1 - r)/2), within 1e-13 of it. Within
-/// 1e-6 of a threshold lambda is compared with (lambda_renormalise, lambda_surface,
+/// cos(acos(r)/3 + 2 pi/3) from a 16-term Chebyshev series in sqrt((1 - r)/2), within 1e-14 of
+/// it. Within 1e-6 of a threshold lambda is compared with (lambda_renormalise, lambda_surface,
 /// lambda_interior) it returns smallest_eigenvalue_sym3 itself: every decision is the closed
 /// form's.
 double smallest_eigenvalue_sym3_fast(const std::array<double, 6> &m);

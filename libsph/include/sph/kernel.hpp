@@ -6,6 +6,7 @@
 // and the SIMD pair loops evaluate the same formula.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <experimental/simd>
 #include <numbers>
@@ -15,18 +16,6 @@
 namespace sph {
 
 namespace stdx = std::experimental;
-
-namespace kernel_detail {
-[[gnu::always_inline]] inline Real select(bool m, Real a, Real b) {
-  return m ? a : b;
-}
-template <class T, class A>
-[[gnu::always_inline]] inline stdx::simd<T, A> select(typename stdx::simd<T, A>::mask_type m,
-                                                      stdx::simd<T, A> a, stdx::simd<T, A> b) {
-  stdx::where(!m, a) = b;
-  return a;
-}
-} // namespace kernel_detail
 
 template <int D> struct WendlandC2 {
   Real h, inv_h, support, support2, a, f;
@@ -42,9 +31,10 @@ template <int D> struct WendlandC2 {
     f = Real(-5.0 * ad / (h_ * h_));
   }
 
-  /// W as a function of r^2 (zero outside the support).
   // Outside the support (q >= 2) 1 - q/2 is clamped to 0: one max, where a select on
   // r^2 < (2h)^2 took a compare, a mask inversion and a blend in the SIMD loops.
+
+  /// W as a function of r^2 (zero outside the support).
   template <class T> T W_of(T r2) const {
     using std::max;
     using std::sqrt;
