@@ -325,33 +325,55 @@ template <int D> void OpenBoundary<D>::side_state(ParticleStore<D> &ps) {
     if (near(i))
       bin_index_[bin_cursor_[std::size_t(cell(ps.pos[0][i], ps.pos[D - 1][i]))]++] =
           std::uint32_t(i);
+  // The binned fields in bin order: the bins jx - 1 to jx + 1 of a row jz are one range.
+  const std::size_t nb = bin_index_.size();
+  for (auto &f : bin_field_)
+    f.resize(nb); // grows only (a vector keeps its capacity)
+  Real *const bx = bin_field_[0].data(), *const by = bin_field_[1].data(),
+              *const bz = bin_field_[2].data(), *const bv = bin_field_[3].data();
+#pragma omp parallel for schedule(static)
+  for (std::size_t m = 0; m < nb; ++m) {
+    const std::uint32_t j = bin_index_[m];
+    bx[m] = ps.pos[0][j];
+    by[m] = Real(y_ref - double(ps.pos[1][j]));
+    bz[m] = ps.pos[D - 1][j];
+    bv[m] = ps.mass[j] / ps.rho[j];
+    for (int d = 0; d < D; ++d)
+      bin_field_[4 + d][m] = ps.vel[d][j];
+  }
   const WendlandC2<D> W(h_);
-  const double min_sum = 0.1; // below it (no water at the line) a particle keeps its velocity
+  const Real min_sum = 0.1; // below it (no water at the line) a particle keeps its velocity
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < n; ++i) {
     if (ps.kind[i] != k_side)
       continue;
-    const double x = ps.pos[0][i], z = ps.pos[D - 1][i];
+    const Real x = ps.pos[0][i], z = ps.pos[D - 1][i];
     ps.rho[i] = hydrostatic_density(still_, z);
     const long c0 = cell(x, z), cx = c0 % nx, cz = c0 / nx;
-    double sum = 0, v[D] = {};
-    for (long jz = std::max(0L, cz - 1); jz <= std::min(nz - 1, cz + 1); ++jz)
-      for (long jx = std::max(0L, cx - 1); jx <= std::min(nx - 1, cx + 1); ++jx) {
-        const std::size_t b = std::size_t(jz * nx + jx);
-        for (std::uint32_t m = bin_start_[b]; m < bin_start_[b + 1]; ++m) {
-          const std::uint32_t j = bin_index_[m];
-          const double ex = x - double(ps.pos[0][j]), ey = y_ref - double(ps.pos[1][j]),
-                       ez = z - double(ps.pos[D - 1][j]);
-          const double w =
-              double(W.W(Real(ex * ex + ey * ey + ez * ez))) * ps.mass[j] / double(ps.rho[j]);
-          sum += w;
-          for (int d = 0; d < D; ++d)
-            v[d] += w * double(ps.vel[d][j]);
-        }
+    const Real *__restrict u0 = bin_field_[4].data(), *__restrict u1 = bin_field_[5].data(),
+                           *__restrict u2 = bin_field_[3 + D].data();
+    Real sum = 0, v0 = 0, v1 = 0, v2 = 0;
+    for (long jz = std::max(0L, cz - 1); jz <= std::min(nz - 1, cz + 1); ++jz) {
+      const std::uint32_t m0 = bin_start_[std::size_t(jz * nx + std::max(0L, cx - 1))];
+      const std::uint32_t m1 = bin_start_[std::size_t(jz * nx + std::min(nx - 1, cx + 1) + 1)];
+#pragma omp simd reduction(+ : sum, v0, v1, v2)
+      for (std::uint32_t m = m0; m < m1; ++m) {
+        const Real ex = x - bx[m], ey = by[m], ez = z - bz[m];
+        const Real w = W.W(ex * ex + ey * ey + ez * ez) * bv[m];
+        sum += w;
+        v0 += w * u0[m];
+        v1 += w * u1[m];
+        if constexpr (D == 3)
+          v2 += w * u2[m];
       }
-    if (sum >= min_sum)
-      for (int d = 0; d < D; ++d)
-        ps.vel[d][i] = Real(v[d] / sum);
+    }
+    if (sum >= min_sum) {
+      const Real inv = Real(1) / sum;
+      ps.vel[0][i] = v0 * inv;
+      ps.vel[1][i] = v1 * inv;
+      if constexpr (D == 3)
+        ps.vel[2][i] = v2 * inv;
+    }
   }
 }
 

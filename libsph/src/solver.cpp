@@ -55,6 +55,7 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
     }
   feat_.free_surface = feat_.ghosts && c.negative_pressure_treatment;
   feat_.density_diffusion = c.delta > 0;
+  feat_.gradient_every_stage = c.density_gradient == DensityGradientUpdate::every_stage;
   feat_.laminar_viscosity = c.kinematic_viscosity > 0;
   phy_.negative_pressure_treatment = feat_.free_surface;
   phy_.wall_tension = c.wall_tension;
@@ -340,7 +341,9 @@ template <int D> void Solver<D>::evaluate(bool first_stage, double t) {
   if (feat_.ghosts)
     ghost_pressure(ps_, grid_, kernel_, phy_);
   const bool surface = first_stage && feat_.free_surface;
-  if (feat_.density_diffusion || surface)
+  // With density_gradient = "step_start" the later stages keep the first stage's <grad rho>^L
+  // (the particles keep their order within a step, so each keeps its own).
+  if ((feat_.density_diffusion && (first_stage || feat_.gradient_every_stage)) || surface)
     density_gradient(ps_, grid_, kernel_);
   if (surface)
     free_surface(ps_, grid_, kernel_);

@@ -29,6 +29,7 @@
 #include <exception>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -62,11 +63,15 @@ struct Scene {
   geom::FillReport fill;
 };
 
-/// Lattice fill of the case and a solver at t = 0.
-Scene make_scene() {
+/// Lattice fill of the case and a solver at t = 0; `gradient` overrides the case's
+/// numerics.density_gradient when given.
+Scene make_scene(std::optional<sph::DensityGradientUpdate> gradient = {}) {
   Scene s;
-  sph::ParticleStore<D> ps = geom::fill_box_scene<D>(the_case(), &s.fill);
-  s.solver = std::make_unique<Solver>(the_case(), std::move(ps));
+  sph::Case c = the_case();
+  if (gradient)
+    c.density_gradient = *gradient;
+  sph::ParticleStore<D> ps = geom::fill_box_scene<D>(c, &s.fill);
+  s.solver = std::make_unique<Solver>(c, std::move(ps));
   return s;
 }
 
@@ -222,9 +227,9 @@ BENCHMARK(BM_ForcePassGather)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 
-void BM_Step(benchmark::State &state) {
+void step(benchmark::State &state, std::optional<sph::DensityGradientUpdate> gradient) {
   set_threads(state);
-  Scene s = make_scene();
+  Scene s = make_scene(gradient);
   Solver &solver = *s.solver;
   solver.advance(no_limit); // first touch of the work fields, outside the timing
   const int evals = solver.evaluations_per_step();
@@ -250,8 +255,23 @@ void BM_Step(benchmark::State &state) {
   state.counters["dt"] = sim_time / it;
   memory_counters(state, s);
 }
+void BM_Step(benchmark::State &state) {
+  step(state, std::nullopt);
+}
 BENCHMARK(BM_Step)->ArgName("threads")->Arg(1)->Arg(2)->Iterations(4)->UseRealTime()->Unit(
     benchmark::kMillisecond);
+// The same step with numerics.density_gradient = "step_start": Eq. 4's gradient pass only in
+// RK4's first stage.
+void BM_StepGradientAtStepStart(benchmark::State &state) {
+  step(state, sph::DensityGradientUpdate::step_start);
+}
+BENCHMARK(BM_StepGradientAtStepStart)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Iterations(4)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 
 // The other passes of a step, alone, on the state after one step (as for BM_ForcePass).
 enum class Pass { refresh, eos, ghost_pressure, density_gradient, free_surface };

@@ -45,6 +45,7 @@ max = [2.4, 0.1]
 
 [numerics]
 integrator = "symplectic"
+density_gradient = "step_start"
 cfl = 0.25
 t_end = 2
 
@@ -163,6 +164,7 @@ TEST(CaseParse, Valid2D) {
   EXPECT_EQ(c.obstacles[0].slip, sph::Slip::no_slip); // default
   // [numerics]: set values and defaults.
   EXPECT_EQ(c.integrator, sph::Integrator::symplectic);
+  EXPECT_EQ(c.density_gradient, sph::DensityGradientUpdate::step_start);
   EXPECT_DOUBLE_EQ(c.cfl, 0.25);
   EXPECT_DOUBLE_EQ(c.t_end, 2.0);
   EXPECT_DOUBLE_EQ(c.h_over_dx, 2.0);
@@ -212,7 +214,8 @@ TEST(CaseParse, Valid3D) {
   EXPECT_DOUBLE_EQ(c.fluid[0].surface_wavelength, 4.0);
   EXPECT_TRUE(c.obstacles.empty());
   EXPECT_DOUBLE_EQ(c.h_over_dx, 1.0);
-  EXPECT_EQ(c.integrator, sph::Integrator::rk4); // default
+  EXPECT_EQ(c.integrator, sph::Integrator::rk4);                          // default
+  EXPECT_EQ(c.density_gradient, sph::DensityGradientUpdate::every_stage); // default
   EXPECT_FALSE(c.negative_pressure_treatment);
   EXPECT_DOUBLE_EQ(c.t_end, 10.0);
   EXPECT_EQ(c.threads, 4);
@@ -303,6 +306,9 @@ TEST(CaseErrors, OutOfRange) {
   text = replace(dam2d, "integrator = \"symplectic\"", "integrator = \"euler\"");
   expect_error(text, line_of(text, "integrator"), "numerics.integrator",
                "must be 'rk4' or 'symplectic', got 'euler'");
+  text = replace(dam2d, "density_gradient = \"step_start\"", "density_gradient = \"once\"");
+  expect_error(text, line_of(text, "density_gradient"), "numerics.density_gradient",
+               "must be 'every_stage' or 'step_start', got 'once'");
   text = replace(dam2d, "slip = \"no-slip\"", "slip = \"noslip\"");
   expect_error(text, line_of(text, "slip"), "geometry.tank.slip",
                "must be 'no-slip' or 'free-slip'");

@@ -35,6 +35,8 @@ fs::path data_dir() {
 std::string Variant::name() const {
   std::ostringstream os;
   os << (integrator == sph::Integrator::rk4 ? "rk4" : "symplectic") << "_h" << h_over_dx;
+  if (gradient == sph::DensityGradientUpdate::step_start)
+    os << "_gradstep";
   return os.str();
 }
 
@@ -128,6 +130,7 @@ Ran run_scene(const std::string &name, double dx, const Variant &v, const fs::pa
   r.c.dx = dx;
   r.c.h_over_dx = v.h_over_dx;
   r.c.integrator = v.integrator;
+  r.c.density_gradient = v.gradient;
   r.c.cfl = 0;
   if (adjust)
     adjust(r.c);

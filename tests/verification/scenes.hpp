@@ -15,6 +15,8 @@ struct Variant {
   sph::Integrator integrator = sph::Integrator::rk4;
   double h_over_dx = 2.0;
   int threads = 0; // 0: all
+  // Eq. 4's gradient at every stage (the default) or only at the step's start ("_gradstep").
+  sph::DensityGradientUpdate gradient = sph::DensityGradientUpdate::every_stage;
   std::string name() const;
 };
 

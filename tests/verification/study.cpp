@@ -132,17 +132,23 @@ int main(int argc, char **argv) {
   };
   const Variant rk4{sph::Integrator::rk4, 2.0}, sym{sph::Integrator::symplectic, 2.0},
       rk4_h15{sph::Integrator::rk4, 1.5};
+  // Eq. 4's gradient only at each step's start (numerics.density_gradient = "step_start").
+  const auto step_start = sph::DensityGradientUpdate::step_start;
+  const Variant rk4_gs{sph::Integrator::rk4, 2.0, 0, step_start},
+      rk4_h15_gs{sph::Integrator::rk4, 1.5, 0, step_start};
 
   run("still_water_2d", [&](const fs::path &d) {
-    for (int n : {40, 60, 80})
-      report(d, [&] { return verify::still_water(2, n, rk4, work); });
+    for (const Variant &v : {rk4, rk4_gs})
+      for (int n : {40, 60, 80})
+        report(d, [&] { return verify::still_water(2, n, v, work); });
   });
   run("still_water_3d", [&](const fs::path &d) {
-    for (int n : {20, 30, 40})
-      report(d, [&] { return verify::still_water(3, n, rk4_h15, work); });
+    for (const Variant &v : {rk4_h15, rk4_h15_gs})
+      for (int n : {20, 30, 40})
+        report(d, [&] { return verify::still_water(3, n, v, work); });
   });
   run("dam_break_martin_moyce_2d", [&](const fs::path &d) {
-    for (const Variant &v : {rk4, sym, rk4_h15})
+    for (const Variant &v : {rk4, sym, rk4_h15, rk4_gs})
       for (int n : {25, 50, 75})
         report(d, [&] { return verify::dam_break_martin_moyce(n, v, work); });
   });
@@ -150,13 +156,16 @@ int main(int argc, char **argv) {
     // RK4 only, and H/dx up to 150: a finer or symplectic study takes hours on two cores.
     for (int n : {50, 100, 150})
       report(d, [&] { return verify::dam_break_buchner(n, rk4, work); });
+    for (int n : {50, 100})
+      report(d, [&] { return verify::dam_break_buchner(n, rk4_gs, work); });
     plot_buchner(d, work / "dam_break_buchner_2d_n100_rk4_h2",
                  verify::data_dir() /
                      "validation/dam_break_2d/trixi_Buchner2002_exp_pressure_sensor_P1.csv");
   });
   run("standing_wave_2d", [&](const fs::path &d) {
-    for (int n : {40, 60, 80})
-      report(d, [&] { return verify::standing_wave(n, rk4, work); });
+    for (const Variant &v : {rk4, rk4_gs})
+      for (int n : {40, 60, 80})
+        report(d, [&] { return verify::standing_wave(n, v, work); });
   });
   run("uniform_stream_2d", [&](const fs::path &d) {
     for (int n : {15, 25, 40})

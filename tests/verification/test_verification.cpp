@@ -2,6 +2,7 @@
 // bound, compared with its reference. The full study is `verification_study` (see README).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -80,6 +81,57 @@ TEST(Verification, DISABLED_DamBreakBuchnerP1) {
 
 TEST(Verification, StandingWavePeriod) {
   const auto r = verify::standing_wave(40, {sph::Integrator::rk4, 2.0}, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.01); // period within 1 % of linear theory
+  EXPECT_GT(r.figures[2].second, 0.0); // damped, not growing
+}
+
+// numerics.density_gradient = "step_start": Eq. 4's renormalised gradient only at each step's
+// start, kept for RK4's later stages (3 of 4 gradient passes left out). Each scene holds the
+// bounds of its every-stage test above, and where both are run they agree closely.
+const verify::Variant rk4_step_start{sph::Integrator::rk4, 2.0, 0,
+                                     sph::DensityGradientUpdate::step_start};
+
+TEST(Verification, StillWater2DGradientAtStepStart) {
+  const auto r = verify::still_water(2, 40, rk4_step_start, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.01); // the hydrostatic part of Eq. 4 still cancels
+  EXPECT_LT(r.errors[1].second, 0.01);
+  EXPECT_GE(r.figures[0].second, 19.99);
+}
+
+// 3D (the 3x3 renormalisation), at H/dx = 20 to keep CI short: both variants, the same bounds.
+TEST(Verification, StillWater3DGradientAtStepStart) {
+  verify::Variant every = rk4_step_start, once = rk4_step_start;
+  every.h_over_dx = once.h_over_dx = 1.5;
+  every.gradient = sph::DensityGradientUpdate::every_stage;
+  const auto a = verify::still_water(3, 20, every, work());
+  const auto b = verify::still_water(3, 20, once, work());
+  print(a);
+  print(b);
+  EXPECT_LE(b.errors[0].second, 0.01);
+  EXPECT_GE(b.figures[0].second, 19.99);
+  // The largest spurious speed within 10 % of the every-stage run's (or below 0.005 sqrt(gH)).
+  EXPECT_LE(b.errors[1].second, std::max(1.1 * a.errors[1].second, 0.005));
+  EXPECT_NEAR(b.errors[0].second, a.errors[0].second, 0.001);
+}
+
+TEST(Verification, DamBreakMartinMoyceGradientAtStepStart) {
+  const auto r = verify::dam_break_martin_moyce(50, rk4_step_start, work());
+  print(r);
+  EXPECT_LE(r.errors[0].second, 0.15); // the every-stage test's bound
+  // At a/dx = 25 both variants: the front's mean error within 0.3 percentage points.
+  verify::Variant every = rk4_step_start;
+  every.gradient = sph::DensityGradientUpdate::every_stage;
+  const auto a = verify::dam_break_martin_moyce(25, every, work());
+  const auto b = verify::dam_break_martin_moyce(25, rk4_step_start, work());
+  print(a);
+  print(b);
+  EXPECT_NEAR(b.errors[0].second, a.errors[0].second, 0.003);
+}
+
+TEST(Verification, StandingWavePeriodGradientAtStepStart) {
+  const auto r = verify::standing_wave(40, rk4_step_start, work());
   print(r);
   EXPECT_LE(r.errors[0].second, 0.01); // period within 1 % of linear theory
   EXPECT_GT(r.figures[2].second, 0.0); // damped, not growing

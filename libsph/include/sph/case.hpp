@@ -18,6 +18,7 @@ public:
 };
 
 enum class Integrator { rk4, symplectic };
+enum class DensityGradientUpdate { every_stage, step_start };
 enum class Slip { no_slip, free_slip };
 
 using Vec3d = std::array<double, 3>; // 2D cases use components 0 (x) and 1 (z, vertical)
@@ -197,6 +198,10 @@ struct Case {
   // of a fluid and a ghost particle is never negative, so a wall never pulls the fluid and the
   // flow may leave it (behind a transom stern). true: walls carry tension below the surface.
   bool wall_tension = true;
+  // When Eq. 4's renormalised gradient <grad rho>^L is computed: at every stage of the
+  // integrator (the default), or only at the step's start, its value kept for the later stages
+  // (3 of RK4's 4 gradient passes left out; README, "The solver").
+  DensityGradientUpdate density_gradient = DensityGradientUpdate::every_stage;
   // Blow-up detection after every step: a fluid-like particle faster than blowup_speed c0, or
   // with |rho/rho0 - 1| above blowup_density, stops the run (and any non-finite value).
   double blowup_speed = 1.0;

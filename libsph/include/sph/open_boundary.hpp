@@ -153,6 +153,9 @@ private:
   };
   std::vector<Spawn> spawn_;
   std::vector<std::uint32_t> bin_start_, bin_index_, bin_cursor_;
+  // The binned fluid's fields in bin order (x, y_ref - y, z, V = m/rho, u), contiguous so that
+  // the interpolation's loop over three adjacent bins vectorises.
+  std::array<std::vector<Real>, D + 4> bin_field_;
   /// Sets the side particles' velocity and hydrostatic density (see the top).
   void side_state(ParticleStore<D> &ps);
   /// The characteristic inflow's buffer velocity for the stream velocity u (see the top).

@@ -33,6 +33,7 @@ struct SceneFeatures {
   bool no_slip = false;      // a no-slip solid: ghost velocity extrapolation
   bool free_surface = false; // detection for Eq. 6 (needs ghosts and the treatment on)
   bool density_diffusion = false;
+  bool gradient_every_stage = true; // Eq. 4's <grad rho>^L at every stage, not only the first
   bool laminar_viscosity = false;
   bool open_boundary = false;  // inflow/outflow buffers (Section 2.3)
   bool symmetry_plane = false; // half ship: mirror images across y = tank.min.y
