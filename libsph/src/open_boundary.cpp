@@ -319,27 +319,23 @@ template <int D> void OpenBoundary<D>::side_state(ParticleStore<D> &ps) {
       ++bin_start_[std::size_t(cell(ps.pos[0][i], ps.pos[D - 1][i]) + 1)];
   for (std::size_t b = 1; b < bin_start_.size(); ++b)
     bin_start_[b] += bin_start_[b - 1];
-  bin_index_.resize(bin_start_.back());
-  bin_cursor_.assign(bin_start_.begin(), bin_start_.end() - 1);
-  for (std::size_t i = 0; i < n; ++i)
-    if (near(i))
-      bin_index_[bin_cursor_[std::size_t(cell(ps.pos[0][i], ps.pos[D - 1][i]))]++] =
-          std::uint32_t(i);
-  // The binned fields in bin order: the bins jx - 1 to jx + 1 of a row jz are one range.
-  const std::size_t nb = bin_index_.size();
+  // The binned fluid's fields, scattered in bin order: the bins jx - 1 to jx + 1 of a row jz
+  // are then one contiguous range.
   for (auto &f : bin_field_)
-    f.resize(nb); // grows only (a vector keeps its capacity)
+    f.resize(bin_start_.back()); // grows only (a vector keeps its capacity)
   Real *const bx = bin_field_[0].data(), *const by = bin_field_[1].data(),
               *const bz = bin_field_[2].data(), *const bv = bin_field_[3].data();
-#pragma omp parallel for schedule(static)
-  for (std::size_t m = 0; m < nb; ++m) {
-    const std::uint32_t j = bin_index_[m];
-    bx[m] = ps.pos[0][j];
-    by[m] = Real(y_ref - double(ps.pos[1][j]));
-    bz[m] = ps.pos[D - 1][j];
-    bv[m] = ps.mass[j] / ps.rho[j];
+  bin_cursor_.assign(bin_start_.begin(), bin_start_.end() - 1);
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!near(i))
+      continue;
+    const std::uint32_t m = bin_cursor_[std::size_t(cell(ps.pos[0][i], ps.pos[D - 1][i]))]++;
+    bx[m] = ps.pos[0][i];
+    by[m] = Real(y_ref - double(ps.pos[1][i]));
+    bz[m] = ps.pos[D - 1][i];
+    bv[m] = ps.mass[i] / ps.rho[i];
     for (int d = 0; d < D; ++d)
-      bin_field_[4 + d][m] = ps.vel[d][j];
+      bin_field_[4 + d][m] = ps.vel[d][i];
   }
   const WendlandC2<D> W(h_);
   const Real min_sum = 0.1; // below it (no water at the line) a particle keeps its velocity

@@ -89,8 +89,8 @@ TEST(Verification, StandingWavePeriod) {
 // numerics.density_gradient = "step_start": Eq. 4's renormalised gradient only at each step's
 // start, kept for RK4's later stages (3 of 4 gradient passes left out). Each scene holds the
 // bounds of its every-stage test above, and where both are run they agree closely.
-const verify::Variant rk4_step_start{sph::Integrator::rk4, 2.0, 0,
-                                     sph::DensityGradientUpdate::step_start};
+const verify::Variant rk4_every_stage{sph::Integrator::rk4, 2.0},
+    rk4_step_start{sph::Integrator::rk4, 2.0, 0, sph::DensityGradientUpdate::step_start};
 
 TEST(Verification, StillWater2DGradientAtStepStart) {
   const auto r = verify::still_water(2, 40, rk4_step_start, work());
@@ -102,9 +102,8 @@ TEST(Verification, StillWater2DGradientAtStepStart) {
 
 // 3D (the 3x3 renormalisation), at H/dx = 20 to keep CI short: both variants, the same bounds.
 TEST(Verification, StillWater3DGradientAtStepStart) {
-  verify::Variant every = rk4_step_start, once = rk4_step_start;
+  verify::Variant every = rk4_every_stage, once = rk4_step_start;
   every.h_over_dx = once.h_over_dx = 1.5;
-  every.gradient = sph::DensityGradientUpdate::every_stage;
   const auto a = verify::still_water(3, 20, every, work());
   const auto b = verify::still_water(3, 20, once, work());
   print(a);
@@ -121,9 +120,7 @@ TEST(Verification, DamBreakMartinMoyceGradientAtStepStart) {
   print(r);
   EXPECT_LE(r.errors[0].second, 0.15); // the every-stage test's bound
   // At a/dx = 25 both variants: the front's mean error within 0.3 percentage points.
-  verify::Variant every = rk4_step_start;
-  every.gradient = sph::DensityGradientUpdate::every_stage;
-  const auto a = verify::dam_break_martin_moyce(25, every, work());
+  const auto a = verify::dam_break_martin_moyce(25, rk4_every_stage, work());
   const auto b = verify::dam_break_martin_moyce(25, rk4_step_start, work());
   print(a);
   print(b);

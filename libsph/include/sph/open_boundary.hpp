@@ -152,7 +152,7 @@ private:
     std::array<Real, D> x, v;
   };
   std::vector<Spawn> spawn_;
-  std::vector<std::uint32_t> bin_start_, bin_index_, bin_cursor_;
+  std::vector<std::uint32_t> bin_start_, bin_cursor_;
   // The binned fluid's fields in bin order (x, y_ref - y, z, V = m/rho, u), contiguous so that
   // the interpolation's loop over three adjacent bins vectorises.
   std::array<std::vector<Real>, D + 4> bin_field_;
