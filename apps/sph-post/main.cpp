@@ -28,6 +28,9 @@ int main(int argc, char **argv) {
                            "a comma list of particles, free_surface, gauges, mean_map, slices, "
                            "hull_profile, breaking, forces"},
        {"--run DIR", "snapshot folder (default: OUT/run if it holds snapshots, else OUT)"},
+       {"--window T0,T1", "the window of the mean products in seconds (T1 'end': to the last "
+                          "snapshot), replacing [post] mean_map_start and mean_map_end: e.g. "
+                          "2.5,3 for a run gone on with sph-run --resume latest --t-end 3"},
        {"--compare LIST", "comma list of output folders of the same scene at other resolutions "
                           "(each post-processed): writes only OUT/post/work_precision.csv and "
                           ".png, the hull wave profile and WG1 of all of them against the finest, "
@@ -35,7 +38,10 @@ int main(int argc, char **argv) {
       {}};
   const cli::Args args = cli::parse(argc, argv, spec);
   try {
-    const sph::Case c = sph::read_case(args.case_file);
+    sph::Case c = sph::read_case(args.case_file);
+    const auto window = args.options.find("--window");
+    if (window != args.options.end())
+      post::apply_window(window->second, c.post);
     post::Products what = post::products_from_case(c.post);
     if (auto it = args.options.find("--products"); it != args.options.end())
       what = post::parse_products(it->second);
@@ -47,6 +53,9 @@ int main(int argc, char **argv) {
           runs.emplace_back(dir);
       if (runs.size() < 2)
         throw std::runtime_error("--compare: no folder given");
+      if (window != args.options.end())
+        for (const auto &r : runs)
+          post::check_window(c.post, post::list_snapshots(r / "run").empty() ? r : r / "run");
       const auto rows = post::kcs_work_precision(runs, c.post.lpp > 0 ? c.post.lpp : 1.0,
                                                  c.post.mean_map_start, c.post.mean_map_end);
       const fs::path csv = fs::path(args.out) / "post" / "work_precision.csv";
@@ -64,6 +73,8 @@ int main(int argc, char **argv) {
       run = it->second;
     else if (!post::list_snapshots(fs::path(args.out) / "run").empty())
       run = fs::path(args.out) / "run";
+    if (window != args.options.end())
+      post::check_window(c.post, run);
     const fs::path dir = fs::path(args.out) / "post";
     const auto t0 = std::chrono::steady_clock::now();
     const post::PostReport rep = post::make_products(

@@ -135,10 +135,13 @@ struct Ctx {
   }
 };
 
-/// Whether time t lies in the mean window [mean_map_start, mean_map_end] (end 0: no end).
+} // namespace
+
 bool in_mean_window(const sph::PostSpec &p, double t) {
   return t >= p.mean_map_start - 1e-12 && (p.mean_map_end <= 0 || t <= p.mean_map_end + 1e-12);
 }
+
+namespace {
 
 /// Mean, standard deviation, lowest and highest of the finite values, and their count.
 struct Stats {
@@ -1193,6 +1196,56 @@ Products parse_products(const std::string &list) {
     }
   }
   return w;
+}
+
+void apply_window(const std::string &text, sph::PostSpec &p) {
+  const std::string where = "--window '" + text + "'";
+  const auto comma = text.find(',');
+  if (comma == std::string::npos || text.find(',', comma + 1) != std::string::npos)
+    throw PostError(where +
+                    ": give the window as T0,T1 in seconds (T1 'end': to the last snapshot)");
+  auto seconds = [&](const std::string &s, const char *which) {
+    std::size_t used = 0;
+    double v = std::numeric_limits<double>::quiet_NaN();
+    try {
+      v = std::stod(s, &used);
+    } catch (const std::exception &) {
+      used = 0;
+    }
+    if (s.empty() || used != s.size() || !std::isfinite(v) || v < 0)
+      throw PostError(where + ": " + which + " '" + s + "' is not a time >= 0 in seconds");
+    return v;
+  };
+  const std::string a = text.substr(0, comma), b = text.substr(comma + 1);
+  const double t0 = seconds(a, "T0");
+  const double t1 = b == "end" ? 0.0 : seconds(b, "T1");
+  if (b != "end" && t1 <= t0)
+    throw PostError(where + ": T1 must be later than T0");
+  p.mean_map_start = t0;
+  p.mean_map_end = t1;
+}
+
+void check_window(const sph::PostSpec &p, const std::filesystem::path &run_dir) {
+  const auto files = list_snapshots(run_dir);
+  if (files.empty())
+    return; // make_products names the empty folder
+  double first = 0, last = 0;
+  for (std::size_t i = 0; i < files.size(); ++i) {
+    const double t = sph::read_snapshot_meta(files[i]).time;
+    if (in_mean_window(p, t))
+      return;
+    first = i == 0 ? t : std::min(first, t);
+    last = i == 0 ? t : std::max(last, t);
+  }
+  std::ostringstream m;
+  m << "the window [" << p.mean_map_start << ", ";
+  if (p.mean_map_end > 0)
+    m << p.mean_map_end;
+  else
+    m << "end";
+  m << "] s holds no snapshot of " << run_dir.string() << " (its " << files.size()
+    << " snapshots span t = " << first << " to " << last << " s)";
+  throw PostError(m.str());
 }
 
 std::vector<GaugePoint> kcs_table2() {

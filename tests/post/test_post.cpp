@@ -847,4 +847,46 @@ TEST(PostSpeed, AllProductsOfAMillionParticles) {
     fs::remove_all(dir);
 }
 
+TEST_F(PostTest, WindowOptionReplacesTheCasesWindow) {
+  // sph-post --window T0,T1 (post::apply_window): GaugeMeansOverTheWindow's series, eta_n = c_n A
+  // cos(kx) at t = 0, 0.5, ..., 2 s, averaged over the window given instead of the case's
+  // [0, 0.5] s. Text that is not a window, and a window that holds no snapshot, are errors that
+  // quote it, and the case's window stays as it was.
+  const double cs[] = {1.0, 0.5, -0.5, 0.25, -1.0};
+  for (int n = 0; n < 5; ++n)
+    write<3>(n, 0.5 * n, wavy<3>(cs[n]));
+  const std::vector<double> xs{0.1};
+  const double e = eta(xs[0]);
+  sph::Case c =
+      make_case(3, "gauges = true\nmean_map_start = 0.0\nmean_map_end = 0.5\n" + gauges_at(xs));
+  post::apply_window("1.5,end", c.post); // c = 0.25, -1: mean -0.375
+  EXPECT_DOUBLE_EQ(c.post.mean_map_start, 1.5);
+  EXPECT_DOUBLE_EQ(c.post.mean_map_end, 0.0);
+  EXPECT_NO_THROW(post::check_window(c.post, dir_ / "run"));
+  run(c, "gauges");
+  auto rows = csv(dir_ / "post" / "gauges_mean.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1][7], "2");
+  EXPECT_NEAR(std::stod(rows[1][3]), -0.375 * e, dx / 4);
+  post::apply_window("0.5,1.5", c.post); // c = 0.5, -0.5, 0.25: mean 1/12
+  EXPECT_DOUBLE_EQ(c.post.mean_map_start, 0.5);
+  EXPECT_DOUBLE_EQ(c.post.mean_map_end, 1.5);
+  run(c, "gauges");
+  rows = csv(dir_ / "post" / "gauges_mean.csv");
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[1][7], "3");
+  EXPECT_NEAR(std::stod(rows[1][3]), e / 12, dx / 4);
+  for (const std::string bad :
+       {"2", "2,1", "1,1", "a,3", "-1,2", "1,2,3", "1,nan", ",2", "1,2x", "1,inf", ""}) {
+    expect_throw_mentioning([&] { post::apply_window(bad, c.post); }, "--window '" + bad + "'");
+    EXPECT_DOUBLE_EQ(c.post.mean_map_start, 0.5) << bad;
+    EXPECT_DOUBLE_EQ(c.post.mean_map_end, 1.5) << bad;
+  }
+  post::apply_window("2.1,3", c.post);
+  expect_throw_mentioning([&] { post::check_window(c.post, dir_ / "run"); },
+                          (dir_ / "run").string());
+  expect_throw_mentioning([&] { post::check_window(c.post, dir_ / "run"); },
+                          "5 snapshots span t = 0 to 2 s");
+}
+
 } // namespace

@@ -38,6 +38,16 @@ Products products_from_case(const sph::PostSpec &p);
 /// throws PostError naming an unknown product.
 Products parse_products(const std::string &list);
 
+/// Whether time t lies in the mean window [mean_map_start, mean_map_end] (end 0: no end), the
+/// window of every mean product (gauge, hull-profile, force and breaking means, the mean map).
+bool in_mean_window(const sph::PostSpec &p, double t);
+/// sph-post's --window: "T0,T1" in seconds (T1 "end": to the last snapshot) replaces [post]
+/// mean_map_start and mean_map_end; throws PostError quoting the text when it is not that.
+void apply_window(const std::string &text, sph::PostSpec &p);
+/// Throws PostError naming `run_dir`, the window and the series' time span when no snapshot of
+/// the folder lies in the mean window (an empty folder is left to make_products).
+void check_window(const sph::PostSpec &p, const std::filesystem::path &run_dir);
+
 /// A gauge in the product frame (x_p[, y_p]).
 struct GaugePoint {
   std::string name, group;
