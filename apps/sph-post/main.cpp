@@ -55,7 +55,7 @@ int main(int argc, char **argv) {
         throw std::runtime_error("--compare: no folder given");
       if (window != args.options.end())
         for (const auto &r : runs)
-          post::check_window(c.post, post::list_snapshots(r / "run").empty() ? r : r / "run");
+          post::check_window(c.post, post::snapshot_dir(r));
       const auto rows = post::kcs_work_precision(runs, c.post.lpp > 0 ? c.post.lpp : 1.0,
                                                  c.post.mean_map_start, c.post.mean_map_end);
       const fs::path csv = fs::path(args.out) / "post" / "work_precision.csv";
@@ -68,11 +68,9 @@ int main(int argc, char **argv) {
                     r.error_name.c_str(), r.error);
       return 0;
     }
-    fs::path run = args.out;
+    fs::path run = post::snapshot_dir(args.out);
     if (auto it = args.options.find("--run"); it != args.options.end())
       run = it->second;
-    else if (!post::list_snapshots(fs::path(args.out) / "run").empty())
-      run = fs::path(args.out) / "run";
     if (window != args.options.end())
       post::check_window(c.post, run);
     const fs::path dir = fs::path(args.out) / "post";

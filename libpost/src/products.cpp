@@ -1228,14 +1228,14 @@ void apply_window(const std::string &text, sph::PostSpec &p) {
 void check_window(const sph::PostSpec &p, const std::filesystem::path &run_dir) {
   const auto files = list_snapshots(run_dir);
   if (files.empty())
-    return; // make_products names the empty folder
-  double first = 0, last = 0;
+    return;                   // make_products names the empty folder
+  double first = 0, last = 0; // list_snapshots gives them in order
   for (std::size_t i = 0; i < files.size(); ++i) {
-    const double t = sph::read_snapshot_meta(files[i]).time;
-    if (in_mean_window(p, t))
+    last = sph::read_snapshot_meta(files[i]).time;
+    if (in_mean_window(p, last))
       return;
-    first = i == 0 ? t : std::min(first, t);
-    last = i == 0 ? t : std::max(last, t);
+    if (i == 0)
+      first = last;
   }
   std::ostringstream m;
   m << "the window [" << p.mean_map_start << ", ";

@@ -10,6 +10,10 @@ namespace post {
 
 namespace fs = std::filesystem;
 
+fs::path snapshot_dir(const fs::path &out) {
+  return list_snapshots(out / "run").empty() ? out : out / "run";
+}
+
 std::vector<fs::path> list_snapshots(const fs::path &dir) {
   std::vector<fs::path> v;
   if (!fs::is_directory(dir))

@@ -34,10 +34,6 @@ std::vector<std::string> split(const std::string &line) {
 
 const std::string product_hint = "run sph-post on that run first";
 
-fs::path snapshot_dir(const fs::path &run) {
-  return list_snapshots(run / "run").empty() ? run : run / "run";
-}
-
 std::string fmt(double v) {
   char b[64];
   std::snprintf(b, sizeof b, "%.6g", v);

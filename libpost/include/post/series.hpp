@@ -11,6 +11,8 @@ namespace post {
 
 /// The snapshot files snap_NNNNNN.h5 in a folder, in order.
 std::vector<std::filesystem::path> list_snapshots(const std::filesystem::path &dir);
+/// A run's snapshot folder: OUT/run when it holds snapshots, else OUT itself.
+std::filesystem::path snapshot_dir(const std::filesystem::path &out);
 
 struct SnapshotSummary {
   std::filesystem::path file;
