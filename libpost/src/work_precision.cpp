@@ -182,10 +182,13 @@ ProfileExtrema first_crest_trough(const Curve &c) {
     ++end;
   if (end < n)
     e.up_x = crossing(end);
-  // The first point that is the lowest within +-window of itself: a wiggle of the surface on
-  // the way down is passed over, and so is a deeper trough further aft (the shoulder's, on the
-  // KCS) when the profile stays below zero in between. The lowest point of [below, end) always
-  // qualifies (the points around it outside that range lie above zero).
+  // The first point that is the lowest within +-window of itself and that the profile rises
+  // from by at least a tenth of the crest's height above it before it comes lower again (or
+  // before it ends or comes up through zero): a wiggle of the surface on the way down is passed
+  // over, a long one too (a shelf 1/8 dx deep on a plateau of the coarse deep tank's profile),
+  // and so is a deeper trough further aft (the shoulder's, on the KCS) when the profile rises
+  // well between the two. The lowest point of [below, end) always qualifies (the points around
+  // it outside that range lie above zero, and nothing after it is lower).
   const double window = 0.05 * (c.x.back() - c.x.front());
   for (std::size_t j = below; j < end; ++j) {
     bool lowest = true;
@@ -193,7 +196,13 @@ ProfileExtrema first_crest_trough(const Curve &c) {
       lowest = c.y[k] >= c.y[j];
     for (std::size_t k = j + 1; k < n && c.x[k] - c.x[j] <= window && lowest; ++k)
       lowest = c.y[k] >= c.y[j];
-    if (lowest) {
+    double rise = 0; // the highest point after j before the profile comes lower than it
+    bool lower_again = false;
+    for (std::size_t k = j + 1; k < end && lowest && !lower_again; ++k) {
+      lower_again = c.y[k] < c.y[j];
+      rise = std::max(rise, c.y[k] - c.y[j]);
+    }
+    if (lowest && (!lower_again || rise >= 0.1 * (e.crest_z - c.y[j]))) {
       e.trough_x = c.x[j];
       e.trough_z = c.y[j];
       break;

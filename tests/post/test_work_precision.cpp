@@ -184,6 +184,34 @@ TEST(ProfileExtrema, FirstCrestAndTroughOfACosine) {
   EXPECT_NEAR(k.trough_x, 0.41, 1e-9);   // the sample nearest 0.409
   EXPECT_LT(k.trough_z, -0.015);
   EXPECT_NEAR(k.up_x, 0.93, 0.005);
+  // The coarse deep tank's profile (stop 28, fr035_coarse_side_w224_d344, knots read off its
+  // mean): on the way down a shelf at 0.31 that is the lowest point within 0.05 of itself but
+  // rises by only 0.0008 (1/8 dx) before the profile comes lower; the trough is at 0.415, not
+  // on the shelf (nor at the stern's -0.0095, which is higher).
+  const std::vector<std::array<double, 2>> deep_knots{
+      {0.0, -0.0174},   {0.005, 0.0136}, {0.066, 0.0208},  {0.196, 0.0},    {0.31, -0.0093},
+      {0.325, -0.0085}, {0.36, -0.0090}, {0.415, -0.0205}, {0.49, -0.0092}, {0.60, -0.0040},
+      {0.82, -0.0095},  {0.935, 0.0},    {1.0, 0.006}};
+  post::Curve deep;
+  for (int k = 0; k <= 200; ++k) {
+    const double x = 0.005 * k;
+    std::size_t j = 1;
+    while (deep_knots[j][0] < x - 1e-12)
+      ++j;
+    const double w = (x - deep_knots[j - 1][0]) / (deep_knots[j][0] - deep_knots[j - 1][0]);
+    deep.x.push_back(x);
+    deep.y.push_back((1 - w) * deep_knots[j - 1][1] + w * deep_knots[j][1]);
+  }
+  const auto d = post::first_crest_trough(deep);
+  EXPECT_NEAR(d.crest_x, 0.065, 1e-9);
+  EXPECT_NEAR(d.down_x, 0.196, 0.001);
+  EXPECT_NEAR(d.trough_x, 0.415, 1e-9);
+  EXPECT_NEAR(d.trough_z, -0.0205, 1e-9);
+  // The same shelf 0.004 deep (a fifth of the crest's 0.0208 + 0.0093 over it): a trough.
+  for (std::size_t k = 0; k < deep.x.size(); ++k)
+    if (deep.x[k] > 0.31 + 1e-9 && deep.x[k] < 0.36 - 1e-9)
+      deep.y[k] = -0.0093 + 0.004 * std::sin(3.14159265358979 * (deep.x[k] - 0.31) / 0.05);
+  EXPECT_NEAR(post::first_crest_trough(deep).trough_x, 0.31, 1e-9);
   // Above zero throughout: a crest, no trough; below zero throughout: nothing.
   post::Curve up{{0.0, 0.1, 0.2}, {0.01, 0.03, 0.02}};
   const auto u = post::first_crest_trough(up);

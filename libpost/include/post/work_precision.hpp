@@ -45,8 +45,10 @@ Curve mean_hull_profile(const std::filesystem::path &csv, double t0, double t1);
 /// ascending x: the first crest is the highest point from the first point above z = 0 up to the
 /// profile's next down-crossing of z = 0 (a stem that starts below the still level is passed
 /// over); the first trough is the first point after that crossing, and before the next
-/// up-crossing, that is the lowest within 5 % of the profile's length on either side of it (so
-/// that neither a wiggle on the way down nor a deeper trough further aft is taken for it).
+/// up-crossing, that is the lowest within 5 % of the profile's length on either side of it and
+/// that the profile rises from by at least a tenth of the crest's height above it before it
+/// comes lower again (so that neither a wiggle on the way down, short or long, nor a deeper
+/// trough further aft is taken for it).
 /// Crossings are interpolated linearly between points. NaN for what a profile lacks: no point
 /// above zero (all NaN), no down-crossing after the crest (no trough), no up-crossing after the
 /// trough (up_x).
