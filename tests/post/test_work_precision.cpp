@@ -126,6 +126,21 @@ TEST_F(WorkPrecision, AgainstTheFinestRun) {
   EXPECT_FALSE(fs::exists(csv.string() + ".tmp"));
 }
 
+// The piecewise-linear profile through `knots` (x ascending from 0 to 1) sampled every 0.005.
+post::Curve sampled_every_0005(const std::vector<std::array<double, 2>> &knots) {
+  post::Curve c;
+  for (int k = 0; k <= 200; ++k) {
+    const double x = 0.005 * k;
+    std::size_t j = 1;
+    while (knots[j][0] < x - 1e-12)
+      ++j;
+    const double w = (x - knots[j - 1][0]) / (knots[j][0] - knots[j - 1][0]);
+    c.x.push_back(x);
+    c.y.push_back((1 - w) * knots[j - 1][1] + w * knots[j][1]);
+  }
+  return c;
+}
+
 // The first crest and trough of a profile (Fig. 6's reading) on z = 0.02 cos(2 pi (x - 0.1) / 0.5)
 // sampled every 0.005: crest 0.02 at x = 0.1, z = 0 at 0.225, trough -0.02 at 0.35, z = 0 again
 // at 0.475 (the sampled crossings within the chord's error, 1e-4 here).
@@ -168,16 +183,7 @@ TEST(ProfileExtrema, FirstCrestAndTroughOfACosine) {
       {0.0, -0.017},   {0.01, 0.014},   {0.026, 0.0207},  {0.04, 0.013},    {0.1, 0.020},
       {0.217, 0.0},    {0.31, -0.0080}, {0.316, -0.0079}, {0.409, -0.0156}, {0.55, -0.005},
       {0.78, -0.0158}, {0.93, 0.0},     {1.0, 0.006}};
-  post::Curve kcs;
-  for (int k = 0; k <= 200; ++k) {
-    const double x = 0.005 * k;
-    std::size_t j = 1;
-    while (knots[j][0] < x - 1e-12)
-      ++j;
-    const double w = (x - knots[j - 1][0]) / (knots[j][0] - knots[j - 1][0]);
-    kcs.x.push_back(x);
-    kcs.y.push_back((1 - w) * knots[j - 1][1] + w * knots[j][1]);
-  }
+  const post::Curve kcs = sampled_every_0005(knots);
   const auto k = post::first_crest_trough(kcs);
   EXPECT_NEAR(k.crest_x, 0.025, 0.0051); // the sample nearest the knot at 0.026
   EXPECT_NEAR(k.down_x, 0.217, 0.001);   // the chord between the samples 0.215 and 0.22
@@ -192,16 +198,7 @@ TEST(ProfileExtrema, FirstCrestAndTroughOfACosine) {
       {0.0, -0.0174},   {0.005, 0.0136}, {0.066, 0.0208},  {0.196, 0.0},    {0.31, -0.0093},
       {0.325, -0.0085}, {0.36, -0.0090}, {0.415, -0.0205}, {0.49, -0.0092}, {0.60, -0.0040},
       {0.82, -0.0095},  {0.935, 0.0},    {1.0, 0.006}};
-  post::Curve deep;
-  for (int k = 0; k <= 200; ++k) {
-    const double x = 0.005 * k;
-    std::size_t j = 1;
-    while (deep_knots[j][0] < x - 1e-12)
-      ++j;
-    const double w = (x - deep_knots[j - 1][0]) / (deep_knots[j][0] - deep_knots[j - 1][0]);
-    deep.x.push_back(x);
-    deep.y.push_back((1 - w) * deep_knots[j - 1][1] + w * deep_knots[j][1]);
-  }
+  post::Curve deep = sampled_every_0005(deep_knots);
   const auto d = post::first_crest_trough(deep);
   EXPECT_NEAR(d.crest_x, 0.065, 1e-9);
   EXPECT_NEAR(d.down_x, 0.196, 0.001);
