@@ -118,7 +118,7 @@ double Curve::at(double xq) const {
   return (1 - w) * y[j - 1] + w * y[j];
 }
 
-sph::RunLogRow read_run_cost(const fs::path &file) {
+sph::RunLogRow read_run_cost(const fs::path &file, double until) {
   std::ifstream in(file);
   if (!in)
     throw std::runtime_error(file.string() +
@@ -126,10 +126,12 @@ sph::RunLogRow read_run_cost(const fs::path &file) {
   std::optional<sph::RunLogRow> last;
   std::string line;
   while (std::getline(in, line))
-    if (const auto row = sph::parse_run_log_row(line))
+    if (const auto row = sph::parse_run_log_row(line);
+        row && (until < 0 || row->time <= until + 1e-9))
       last = row;
   if (!last)
-    throw std::runtime_error(file.string() + ": no whole row");
+    throw std::runtime_error(file.string() + ": no whole row" +
+                             (until < 0 ? std::string() : " up to t = " + fmt(until) + " s"));
   return *last;
 }
 
@@ -245,9 +247,9 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
     const sph::SnapshotMeta m = sph::read_snapshot_meta(snaps.front());
     r.name = m.case_name;
     r.dx = m.dx;
-    r.cost = read_run_cost(d / "run_log.csv");
     r.profile = mean_hull_profile(d / "post" / "hull_wave_profile.csv", t0, t1);
     r.wg1 = gauge_series(d / "post" / "gauges.csv", "WG1", t0, t1);
+    r.cost = read_run_cost(d / "run_log.csv", r.wg1.x.back()); // to the window's last sample
     rs.push_back(std::move(r));
   }
   std::stable_sort(rs.begin(), rs.end(), [](const Run &a, const Run &b) { return a.dx < b.dx; });

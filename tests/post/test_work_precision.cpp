@@ -126,6 +126,29 @@ TEST_F(WorkPrecision, AgainstTheFinestRun) {
   EXPECT_FALSE(fs::exists(csv.string() + ".tmp"));
 }
 
+TEST_F(WorkPrecision, ARunGoneOnIsChargedToTheWindowsEnd) {
+  // The coarse run went on to t = 3 s (sph-run --resume latest --t-end 3) after its products
+  // were made to t = 2 s: its cost is the t = 2 s row, not the last one.
+  const fs::path coarse = make_run("kcs_coarse", 0.04, 0.02, 0.002, 0.072, 100);
+  const fs::path fine = make_run("kcs_fine", 0.02, 0.01, 0.0, 0.08, 1000);
+  std::ofstream(coarse / "run_log.csv") << "snapshot,time,step,particles,threads,wall_s,cpu_s\n"
+                                        << "0,0,0,1000,2,0,0\n"
+                                        << "1,2,500,1200,2,100,190\n"
+                                        << "2,3,800,1300,2,160,300\n";
+  const auto rows = post::kcs_work_precision({coarse, fine}, 6.0, 1.0, 0.0);
+  ASSERT_EQ(rows.size(), 8u);
+  for (const auto &r : rows)
+    if (r.variant == "kcs_coarse") {
+      EXPECT_EQ(r.steps, 500);
+      EXPECT_EQ(r.particles, 1200u);
+      EXPECT_DOUBLE_EQ(r.wall_s, 100.0);
+      EXPECT_NE(r.figures.find("t_run=2;"), std::string::npos) << r.figures;
+    }
+  EXPECT_EQ(post::read_run_cost(coarse / "run_log.csv").step, 800); // no window: the last row
+  EXPECT_EQ(post::read_run_cost(coarse / "run_log.csv", 2.5).step, 500);
+  EXPECT_EQ(post::read_run_cost(coarse / "run_log.csv", 1.0).step, 0);
+}
+
 // The piecewise-linear profile through `knots` (x ascending from 0 to 1) sampled every 0.005.
 post::Curve sampled_every_0005(const std::vector<std::array<double, 2>> &knots) {
   post::Curve c;

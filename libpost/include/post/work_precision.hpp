@@ -26,9 +26,11 @@ std::vector<std::vector<double>> read_csv_columns(const std::filesystem::path &f
                                                   const std::vector<std::string> &names,
                                                   const std::string &hint);
 
-/// The last whole row of RUN/run_log.csv: what the series cost to reach its last snapshot.
-/// Throws std::runtime_error naming the file when it is missing or has no whole row.
-sph::RunLogRow read_run_cost(const std::filesystem::path &run_log_csv);
+/// The last whole row of RUN/run_log.csv at or before t = until (until < 0: the last row): what
+/// the series cost to reach that snapshot. A run gone on past the products' window (sph-run
+/// --resume latest --t-end) is charged only what it took to get to the window's end.
+/// Throws std::runtime_error naming the file when it is missing or has no such row.
+sph::RunLogRow read_run_cost(const std::filesystem::path &run_log_csv, double until = -1);
 
 /// A profile or series as (abscissa, value) pairs, ascending in the abscissa.
 struct Curve {
