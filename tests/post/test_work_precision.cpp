@@ -151,15 +151,15 @@ TEST_F(WorkPrecision, ARunGoneOnIsChargedToTheWindowsEnd) {
 
 // The piecewise-linear profile through `knots` (x ascending from 0 to 1) sampled every 0.005.
 post::Curve sampled_every_0005(const std::vector<std::array<double, 2>> &knots) {
+  post::Curve through; // Curve::at interpolates linearly between its points
+  for (const auto &[x, z] : knots) {
+    through.x.push_back(x);
+    through.y.push_back(z);
+  }
   post::Curve c;
   for (int k = 0; k <= 200; ++k) {
-    const double x = 0.005 * k;
-    std::size_t j = 1;
-    while (knots[j][0] < x - 1e-12)
-      ++j;
-    const double w = (x - knots[j - 1][0]) / (knots[j][0] - knots[j - 1][0]);
-    c.x.push_back(x);
-    c.y.push_back((1 - w) * knots[j - 1][1] + w * knots[j][1]);
+    c.x.push_back(0.005 * k);
+    c.y.push_back(through.at(c.x.back()));
   }
   return c;
 }
