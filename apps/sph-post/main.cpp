@@ -8,7 +8,6 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <sstream>
 #include <stdexcept>
 #include <vector>
 
@@ -34,7 +33,8 @@ int main(int argc, char **argv) {
        {"--compare LIST", "comma list of output folders of the same scene at other resolutions "
                           "(each post-processed): writes only OUT/post/work_precision.csv and "
                           ".png, the hull wave profile and WG1 of all of them against the finest, "
-                          "over [post] mean_map_start to mean_map_end"}},
+                          "over [post] mean_map_start to mean_map_end (or --window; an open "
+                          "end: to the earliest of the runs' last samples)"}},
       {}};
   const cli::Args args = cli::parse(argc, argv, spec);
   try {
@@ -47,15 +47,13 @@ int main(int argc, char **argv) {
       what = post::parse_products(it->second);
     if (auto it = args.options.find("--compare"); it != args.options.end()) {
       std::vector<fs::path> runs{args.out};
-      std::stringstream list(it->second);
-      for (std::string dir; std::getline(list, dir, ',');)
-        if (!dir.empty())
-          runs.emplace_back(dir);
+      for (const fs::path &dir : post::split_folder_list(it->second))
+        runs.push_back(dir);
       if (runs.size() < 2)
         throw std::runtime_error("--compare: no folder given");
       if (window != args.options.end())
         for (const auto &r : runs)
-          post::check_window(c.post, post::snapshot_dir(r));
+          post::check_window(c.post, post::compared_snapshot_dir(r));
       const auto rows = post::kcs_work_precision(runs, c.post.lpp > 0 ? c.post.lpp : 1.0,
                                                  c.post.mean_map_start, c.post.mean_map_end);
       const fs::path csv = fs::path(args.out) / "post" / "work_precision.csv";

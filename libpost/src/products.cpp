@@ -109,6 +109,7 @@ struct Ctx {
   // The hull's signed distance (kcs-prep's DIR/hull_distance.h5), when the run has one: the hull
   // wave profile is then read at a fixed distance from the hull's surface.
   std::optional<sph::SolidDistance> hull_distance;
+  fs::path run_dir; // the snapshot folder read, absolute (series_summary.csv names it)
 
   fs::path out(const fs::path &rel) {
     fs::create_directories((stage / rel).parent_path());
@@ -859,7 +860,10 @@ template <int D> struct Series {
     {
       std::ofstream o(x.out("series_summary.csv"));
       o.precision(9);
-      o << "file,time,step,fluid,ghost,fluid_mass,max_speed,max_density_error,kinetic_energy\n"
+      // The folder the snapshots were read from: sph-post --compare finds a run's snapshots
+      // and run_log.csv there when its products were made with --run elsewhere.
+      o << "# snapshots: " << x.run_dir.string() << "\n"
+        << "file,time,step,fluid,ghost,fluid_mass,max_speed,max_density_error,kinetic_energy\n"
         << summary.str();
     }
     if (x.what.particles)
@@ -1366,7 +1370,8 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     throw PostError(c.file.string() +
                     ": mean_map, slices and hull_profile are made for 3D scenes only");
 
-  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false, {}};
+  Ctx x{c,   p,  what, {},    {}, {},
+        log, {}, {},   false, {}, fs::weakly_canonical(fs::absolute(run_dir))};
   // kcs-prep writes the hull's signed distance beside the snapshots, or one folder up from
   // the post folder when the snapshots lie elsewhere (sph-post --run).
   fs::path distance_file = run_dir / "hull_distance.h5";

@@ -226,12 +226,64 @@ Curve gauge_series(const fs::path &csv, const std::string &gauge, double t0, dou
   return s;
 }
 
+fs::path compared_snapshot_dir(const fs::path &dir) {
+  const fs::path own = snapshot_dir(dir);
+  if (!list_snapshots(own).empty())
+    return own;
+  const fs::path summary = dir / "post" / "series_summary.csv";
+  const std::string key = "# snapshots: ";
+  std::ifstream in(summary);
+  for (std::string line; std::getline(in, line) && !line.empty() && line[0] == '#';)
+    if (line.rfind(key, 0) == 0) {
+      const fs::path recorded = line.substr(key.size());
+      if (!list_snapshots(recorded).empty())
+        return recorded;
+      throw std::runtime_error(dir.string() + ": no snapshot (snap_NNNNNN.h5) in it or in run/, " +
+                               "nor in " + recorded.string() + ", the folder that " +
+                               summary.string() + " names");
+    }
+  throw std::runtime_error(
+      dir.string() + ": no snapshot (snap_NNNNNN.h5) in it or in run/" +
+      (in.is_open() ? ", and " + summary.string() + " names no other folder" : std::string()));
+}
+
+std::vector<fs::path> split_folder_list(const std::string &list) {
+  std::vector<std::string> pieces{""}; // every piece, empty ones too
+  for (char ch : list)
+    if (ch == ',')
+      pieces.emplace_back();
+    else
+      pieces.back() += ch;
+  std::vector<fs::path> out;
+  for (std::size_t i = 0; i < pieces.size();) {
+    if (pieces[i].empty()) {
+      ++i;
+      continue;
+    }
+    std::string joined, best;
+    std::size_t taken = 0;
+    for (std::size_t k = i; k < pieces.size(); ++k) {
+      joined += (k > i ? "," : "") + pieces[k];
+      std::error_code ec;
+      if (fs::is_directory(joined, ec)) {
+        best = joined;
+        taken = k - i + 1;
+      }
+    }
+    if (taken == 0)
+      throw std::runtime_error("--compare: no folder '" + pieces[i] + "'");
+    out.emplace_back(best);
+    i += taken;
+  }
+  return out;
+}
+
 std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &runs, double lpp,
                                                  double t0, double t1) {
   if (runs.empty())
     throw std::runtime_error("kcs_work_precision: no run");
   struct Run {
-    fs::path dir;
+    fs::path dir, snapshots;
     std::string name;
     double dx = 0;
     sph::RunLogRow cost;
@@ -241,16 +293,39 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
   for (const fs::path &d : runs) {
     Run r;
     r.dir = d;
-    const auto snaps = list_snapshots(snapshot_dir(d));
-    if (snaps.empty())
-      throw std::runtime_error(d.string() + ": no snapshot (snap_NNNNNN.h5) in it or in run/");
-    const sph::SnapshotMeta m = sph::read_snapshot_meta(snaps.front());
+    r.snapshots = compared_snapshot_dir(d);
+    const sph::SnapshotMeta m = sph::read_snapshot_meta(list_snapshots(r.snapshots).front());
     r.name = m.case_name;
     r.dx = m.dx;
-    r.profile = mean_hull_profile(d / "post" / "hull_wave_profile.csv", t0, t1);
-    r.wg1 = gauge_series(d / "post" / "gauges.csv", "WG1", t0, t1);
-    r.cost = read_run_cost(d / "run_log.csv", r.wg1.x.back()); // to the window's last sample
     rs.push_back(std::move(r));
+  }
+  // An open end: the earliest of the runs' last samples, WG1's and the profile's.
+  double t_end = t1;
+  if (t1 <= 0) {
+    t_end = std::numeric_limits<double>::infinity();
+    for (const Run &r : rs) {
+      const fs::path profile = r.dir / "post" / "hull_wave_profile.csv";
+      const auto c = read_csv_columns(profile, {"time", "z_over_lpp"}, product_hint);
+      double last = -std::numeric_limits<double>::infinity();
+      for (std::size_t i = 0; i < c[0].size(); ++i)
+        if (c[0][i] >= t0 - 1e-9 && std::isfinite(c[1][i]))
+          last = std::max(last, c[0][i]);
+      if (!std::isfinite(last))
+        throw std::runtime_error(profile.string() + ": no profile point after t = " + fmt(t0) +
+                                 " s");
+      t_end = std::min(
+          {t_end, last, gauge_series(r.dir / "post" / "gauges.csv", "WG1", t0, 0).x.back()});
+    }
+  }
+  for (Run &r : rs) {
+    r.profile = mean_hull_profile(r.dir / "post" / "hull_wave_profile.csv", t0, t_end);
+    r.wg1 = gauge_series(r.dir / "post" / "gauges.csv", "WG1", t0, t_end);
+    // sph-run writes run_log.csv beside the snapshots; snapshots moved into DIR/run leave it
+    // in DIR.
+    fs::path log = r.snapshots / "run_log.csv";
+    if (!fs::exists(log) && fs::exists(r.dir / "run_log.csv"))
+      log = r.dir / "run_log.csv";
+    r.cost = read_run_cost(log, r.wg1.x.back()); // to the window's last sample
   }
   std::stable_sort(rs.begin(), rs.end(), [](const Run &a, const Run &b) { return a.dx < b.dx; });
   const Run &ref = rs.front();
@@ -274,10 +349,10 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
     const auto top = std::max_element(r.profile.y.begin(), r.profile.y.end());
     const ProfileExtrema ex = first_crest_trough(r.profile);
     const std::string figures =
-        "reference=" + ref.name + ";t0=" + fmt(t0) + ";t1=" + (t1 > 0 ? fmt(t1) : "end") +
-        ";cpu_s=" + fmt(r.cost.cpu_s) + ";threads=" + std::to_string(r.cost.threads) +
-        ";t_run=" + fmt(r.cost.time) + ";wg1_mean_m=" + fmt(wg1) +
-        ";profile_max_z_over_lpp=" + fmt(*top) +
+        "reference=" + ref.name + ";t0=" + fmt(t0) + ";t1=" + fmt(t_end) +
+        (t1 > 0 ? std::string() : std::string(";t1_asked=end")) + ";cpu_s=" + fmt(r.cost.cpu_s) +
+        ";threads=" + std::to_string(r.cost.threads) + ";t_run=" + fmt(r.cost.time) +
+        ";wg1_mean_m=" + fmt(wg1) + ";profile_max_z_over_lpp=" + fmt(*top) +
         ";profile_max_at_x_over_lpp=" + fmt(r.profile.x[std::size_t(top - r.profile.y.begin())]) +
         ";first_crest_z_over_lpp=" + fmt(ex.crest_z) +
         ";first_crest_at_x_over_lpp=" + fmt(ex.crest_x) +

@@ -207,6 +207,23 @@ TEST_F(PostTest, GaugesRecoverTheElevation3D) {
           << "gauge " << g << " at t index " << t;
 }
 
+TEST_F(PostTest, SeriesSummaryNamesTheSnapshotFolder) {
+  // Products made away from the snapshots (sph-post --out ELSEWHERE --run DIR/run): the series
+  // summary names the folder read, and sph-post --compare ELSEWHERE finds the snapshots by it.
+  write<3>(0, 0.0, wavy<3>(1.0));
+  post::make_products(make_case(3, ""), dir_ / "run", dir_ / "elsewhere" / "post",
+                      post::parse_products("none"));
+  std::ifstream in(dir_ / "elsewhere" / "post" / "series_summary.csv");
+  std::string first;
+  std::getline(in, first);
+  const fs::path run = fs::weakly_canonical(dir_ / "run");
+  EXPECT_EQ(first, "# snapshots: " + run.string());
+  EXPECT_EQ(post::compared_snapshot_dir(dir_ / "elsewhere"), run);
+  const auto rows = csv(dir_ / "elsewhere" / "post" / "series_summary.csv");
+  ASSERT_EQ(rows.size(), 2u); // the header and the one snapshot
+  EXPECT_EQ(rows[1][0], "snap_000000.h5");
+}
+
 TEST_F(PostTest, GaugeMeansOverTheWindow) {
   // eta_n = c_n A cos(kx); the window [0.5, 1.5] s holds c = 0.5, -0.5, 0.25: mean 1/12, standard
   // deviation sqrt(((5/12)^2 + (7/12)^2 + (2/12)^2) / 3) = 0.4249, times eta(x).

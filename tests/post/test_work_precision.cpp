@@ -260,4 +260,109 @@ TEST_F(WorkPrecision, MissingProductNamesTheFile) {
                std::runtime_error);
 }
 
+TEST_F(WorkPrecision, AnOpenEndIsTheRunsCommonEnd) {
+  // The coarse run's products go on to t = 3 s with other values (WG1 5 m, the profile at
+  // 1 Lpp): an open window end cuts both runs at the fine run's last sample, t = 2 s, so that
+  // the errors are those over [1, 2] s and the coarse run is charged its t = 2 s row.
+  const fs::path coarse = make_run("kcs_coarse", 0.04, 0.02, 0.002, 0.072, 100);
+  const fs::path fine = make_run("kcs_fine", 0.02, 0.01, 0.0, 0.08, 1000);
+  {
+    std::ofstream p(coarse / "post" / "hull_wave_profile.csv", std::ios::app);
+    for (double t : {2.5, 3.0})
+      for (int k = 0; k <= 50; ++k)
+        p << t << "," << 6 * 0.02 * k << "," << 0.02 * k << ",0.1,6,1\n";
+    std::ofstream(coarse / "post" / "gauges.csv", std::ios::app) << "2.5,5,0.5\n3,5,0.5\n";
+    std::ofstream(coarse / "run_log.csv") << "snapshot,time,step,particles,threads,wall_s,cpu_s\n"
+                                          << "0,0,0,1000,2,0,0\n"
+                                          << "1,2,500,1200,2,100,190\n"
+                                          << "2,3,800,1300,2,160,300\n";
+  }
+  for (const auto &order :
+       {std::vector<fs::path>{coarse, fine}, std::vector<fs::path>{fine, coarse}}) {
+    const auto rows = post::kcs_work_precision(order, 6.0, 1.0, 0.0);
+    ASSERT_EQ(rows.size(), 8u);
+    for (const auto &r : rows) {
+      EXPECT_NE(r.figures.find(";t1=2;t1_asked=end;"), std::string::npos) << r.figures;
+      if (r.variant != "kcs_coarse")
+        continue;
+      EXPECT_EQ(r.steps, 500);
+      EXPECT_DOUBLE_EQ(r.wall_s, 100.0);
+      if (r.error_name == "hull_profile_rms") {
+        EXPECT_NEAR(r.error, 0.002, 1e-12);
+      }
+      if (r.error_name == "wg1_mean_rel" || r.error_name == "wg1_rms_rel") {
+        EXPECT_NEAR(r.error, 0.1, 1e-12) << r.error_name;
+      }
+    }
+  }
+  // A closed end past both runs' ends keeps what each has: the coarse run's later rows count.
+  for (const auto &r : post::kcs_work_precision({coarse, fine}, 6.0, 1.0, 3.0))
+    if (r.variant == "kcs_coarse" && r.error_name == "wg1_mean_rel") {
+      EXPECT_GT(r.error, 1.0);
+      EXPECT_EQ(r.steps, 800);
+    }
+}
+
+TEST_F(WorkPrecision, ProductsMadeAwayFromTheSnapshots) {
+  // sph-post --out FINE_POST --run SNAPS: the snapshots and run_log.csv stay in SNAPS, the
+  // products go to FINE_POST/post, whose series_summary.csv names SNAPS.
+  const fs::path coarse = make_run("kcs_coarse", 0.04, 0.02, 0.002, 0.072, 100);
+  const fs::path fine = make_run("kcs_fine", 0.02, 0.01, 0.0, 0.08, 1000);
+  const fs::path snaps = dir_ / "snaps, fine"; // a comma in the name, as --compare may be given
+  const fs::path products = dir_ / "fine_post";
+  fs::create_directories(snaps);
+  fs::rename(fine / "snap_000000.h5", snaps / "snap_000000.h5");
+  fs::rename(fine / "run_log.csv", snaps / "run_log.csv");
+  fs::rename(fine, products);
+  std::ofstream(products / "post" / "series_summary.csv")
+      << "# snapshots: " << snaps.string() << "\nfile,time\nsnap_000000.h5,0\n";
+  EXPECT_EQ(post::compared_snapshot_dir(products), snaps);
+  const auto rows = post::kcs_work_precision({coarse, products}, 6.0, 1.0, 0.0);
+  ASSERT_EQ(rows.size(), 8u);
+  for (const auto &r : rows)
+    if (r.variant == "kcs_fine") {
+      EXPECT_DOUBLE_EQ(r.wall_s, 1000.0); // SNAPS/run_log.csv
+      EXPECT_NEAR(r.resolution, 300.0, 1e-9);
+    }
+  // Snapshots moved into DIR/run with their run_log.csv: both are read there.
+  fs::create_directories(coarse / "run");
+  fs::rename(coarse / "snap_000000.h5", coarse / "run" / "snap_000000.h5");
+  std::ofstream(coarse / "run" / "run_log.csv")
+      << "snapshot,time,step,particles,threads,wall_s,cpu_s\n1,2,700,1200,2,70,140\n";
+  for (const auto &r : post::kcs_work_precision({coarse, products}, 6.0, 1.0, 0.0))
+    if (r.variant == "kcs_coarse") {
+      EXPECT_EQ(r.steps, 700);
+    }
+  // The recorded folder emptied: the error names DIR and the recorded folder.
+  fs::remove(snaps / "snap_000000.h5");
+  try {
+    post::compared_snapshot_dir(products);
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error &e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(products.string()), std::string::npos) << m;
+    EXPECT_NE(m.find(snaps.string()), std::string::npos) << m;
+  }
+}
+
+TEST_F(WorkPrecision, FolderListKeepsNamesWithCommas) {
+  for (const char *d : {"a", "b,c", "d"})
+    fs::create_directories(dir_ / d);
+  const std::string a = (dir_ / "a").string(), bc = (dir_ / "b,c").string(),
+                    dd = (dir_ / "d").string();
+  const auto v = post::split_folder_list(a + "," + bc + ",," + dd + ",");
+  ASSERT_EQ(v.size(), 3u);
+  EXPECT_EQ(v[0], dir_ / "a");
+  EXPECT_EQ(v[1], dir_ / "b,c");
+  EXPECT_EQ(v[2], dir_ / "d");
+  try {
+    post::split_folder_list(a + "," + (dir_ / "e").string());
+    ADD_FAILURE() << "no error";
+  } catch (const std::runtime_error &e) {
+    EXPECT_NE(std::string(e.what()).find("'" + (dir_ / "e").string() + "'"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_TRUE(post::split_folder_list(",").empty());
+}
+
 } // namespace

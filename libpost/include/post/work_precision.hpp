@@ -80,9 +80,23 @@ struct WorkPrecisionRow {
   std::string figures; // name=value;...
 };
 
-/// Compares the runs (output folders of sph-run + sph-post: snapshots in DIR or DIR/run,
-/// DIR/post/hull_wave_profile.csv and gauges.csv, DIR/run_log.csv) with the one of smallest dx,
-/// over t0 <= t <= t1 (t1 <= 0: each run's last snapshot). Errors, per run:
+/// The snapshot folder of a compared run's output folder DIR: DIR/run or DIR where either holds
+/// snapshots, else the folder that sph-post read them from when it made DIR/post (the
+/// "# snapshots: PATH" line of DIR/post/series_summary.csv: products made with --run RUN).
+/// Throws std::runtime_error naming DIR (and the recorded folder) when none holds a snapshot.
+std::filesystem::path compared_snapshot_dir(const std::filesystem::path &dir);
+
+/// --compare's comma list as folders. A folder whose name holds commas is kept whole: from each
+/// piece on, the longest run of pieces that, joined by commas again, names an existing folder is
+/// taken. Empty pieces between folders are skipped. Throws std::runtime_error naming the piece
+/// from which no existing folder can be formed.
+std::vector<std::filesystem::path> split_folder_list(const std::string &list);
+
+/// Compares the runs (output folders of sph-run + sph-post: DIR/post/hull_wave_profile.csv and
+/// gauges.csv; snapshots and run_log.csv where compared_snapshot_dir finds them, run_log.csv
+/// else in DIR) with the one of smallest dx, over t0 <= t <= t1. t1 <= 0: to the common end,
+/// the earliest of the runs' last samples of WG1 and the profile, so that every run is compared
+/// over the same window (a run gone on further is cut there and charged to it). Errors, per run:
 ///   hull_profile_rms: RMS over the reference's profile points of the difference in z/Lpp;
 ///   hull_profile_rel_l2: the same difference's L2 norm over the reference's;
 ///   wg1_mean_rel: |mean WG1 - the reference's| / |the reference's mean| over the window;
