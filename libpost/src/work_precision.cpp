@@ -271,7 +271,8 @@ std::vector<fs::path> split_folder_list(const std::string &list) {
       }
     }
     if (taken == 0)
-      throw std::runtime_error("--compare: no folder '" + pieces[i] + "'");
+      throw std::runtime_error("--compare: no folder '" + pieces[i] + "'" +
+                               (joined != pieces[i] ? " (nor '" + joined + "')" : ""));
     out.emplace_back(best);
     i += taken;
   }

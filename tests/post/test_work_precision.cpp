@@ -356,11 +356,13 @@ TEST_F(WorkPrecision, FolderListKeepsNamesWithCommas) {
   EXPECT_EQ(v[1], dir_ / "b,c");
   EXPECT_EQ(v[2], dir_ / "d");
   try {
-    post::split_folder_list(a + "," + (dir_ / "e").string());
+    post::split_folder_list(a + "," + (dir_ / "e").string() + ",f");
     ADD_FAILURE() << "no error";
   } catch (const std::runtime_error &e) {
-    EXPECT_NE(std::string(e.what()).find("'" + (dir_ / "e").string() + "'"), std::string::npos)
-        << e.what();
+    // The piece and, as a name with commas, the rest of the list.
+    const std::string m = e.what();
+    EXPECT_NE(m.find("'" + (dir_ / "e").string() + "'"), std::string::npos) << m;
+    EXPECT_NE(m.find("'" + (dir_ / "e").string() + ",f'"), std::string::npos) << m;
   }
   EXPECT_TRUE(post::split_folder_list(",").empty());
 }

@@ -89,7 +89,7 @@ std::filesystem::path compared_snapshot_dir(const std::filesystem::path &dir);
 /// --compare's comma list as folders. A folder whose name holds commas is kept whole: from each
 /// piece on, the longest run of pieces that, joined by commas again, names an existing folder is
 /// taken. Empty pieces between folders are skipped. Throws std::runtime_error naming the piece
-/// from which no existing folder can be formed.
+/// from which no existing folder can be formed (and the rest of the list joined from it).
 std::vector<std::filesystem::path> split_folder_list(const std::string &list);
 
 /// Compares the runs (output folders of sph-run + sph-post: DIR/post/hull_wave_profile.csv and
