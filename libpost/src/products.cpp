@@ -1370,8 +1370,8 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     throw PostError(c.file.string() +
                     ": mean_map, slices and hull_profile are made for 3D scenes only");
 
-  Ctx x{c,   p,  what, {},    {}, {},
-        log, {}, {},   false, {}, fs::weakly_canonical(fs::absolute(run_dir))};
+  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false, {}, {}};
+  x.run_dir = fs::weakly_canonical(fs::absolute(run_dir));
   // kcs-prep writes the hull's signed distance beside the snapshots, or one folder up from
   // the post folder when the snapshots lie elsewhere (sph-post --run).
   fs::path distance_file = run_dir / "hull_distance.h5";

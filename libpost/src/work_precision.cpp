@@ -135,12 +135,14 @@ sph::RunLogRow read_run_cost(const fs::path &file, double until) {
   return *last;
 }
 
-Curve mean_hull_profile(const fs::path &csv, double t0, double t1) {
+Curve mean_hull_profile(const fs::path &csv, double t0, double t1, double *t_last) {
   const auto c = read_csv_columns(csv, {"time", "x_over_lpp", "z_over_lpp"}, product_hint);
   std::map<double, std::pair<double, int>> acc;
+  double last = -std::numeric_limits<double>::infinity();
   for (std::size_t i = 0; i < c[0].size(); ++i) {
     if (c[0][i] < t0 - 1e-9 || (t1 > 0 && c[0][i] > t1 + 1e-9) || !std::isfinite(c[2][i]))
       continue;
+    last = std::max(last, c[0][i]);
     auto &a = acc[c[1][i]];
     a.first += c[2][i];
     ++a.second;
@@ -153,6 +155,8 @@ Curve mean_hull_profile(const fs::path &csv, double t0, double t1) {
   if (m.x.empty())
     throw std::runtime_error(csv.string() + ": no profile point in the window t = [" + fmt(t0) +
                              ", " + (t1 > 0 ? fmt(t1) : std::string("end")) + "] s");
+  if (t_last)
+    *t_last = last;
   return m;
 }
 
@@ -289,6 +293,9 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
     double dx = 0;
     sph::RunLogRow cost;
     Curve profile, wg1;
+    double profile_end = 0; // the latest time in the profile's mean
+    fs::path profile_csv() const { return dir / "post" / "hull_wave_profile.csv"; }
+    fs::path gauges_csv() const { return dir / "post" / "gauges.csv"; }
   };
   std::vector<Run> rs;
   for (const fs::path &d : runs) {
@@ -298,29 +305,25 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
     const sph::SnapshotMeta m = sph::read_snapshot_meta(list_snapshots(r.snapshots).front());
     r.name = m.case_name;
     r.dx = m.dx;
+    r.profile = mean_hull_profile(r.profile_csv(), t0, t1, &r.profile_end);
+    r.wg1 = gauge_series(r.gauges_csv(), "WG1", t0, t1);
     rs.push_back(std::move(r));
   }
-  // An open end: the earliest of the runs' last samples, WG1's and the profile's.
+  // An open end: the earliest of the runs' last samples, WG1's and the profile's; the runs that
+  // go on past it are read again up to it.
   double t_end = t1;
   if (t1 <= 0) {
     t_end = std::numeric_limits<double>::infinity();
-    for (const Run &r : rs) {
-      const fs::path profile = r.dir / "post" / "hull_wave_profile.csv";
-      const auto c = read_csv_columns(profile, {"time", "z_over_lpp"}, product_hint);
-      double last = -std::numeric_limits<double>::infinity();
-      for (std::size_t i = 0; i < c[0].size(); ++i)
-        if (c[0][i] >= t0 - 1e-9 && std::isfinite(c[1][i]))
-          last = std::max(last, c[0][i]);
-      if (!std::isfinite(last))
-        throw std::runtime_error(profile.string() + ": no profile point after t = " + fmt(t0) +
-                                 " s");
-      t_end = std::min(
-          {t_end, last, gauge_series(r.dir / "post" / "gauges.csv", "WG1", t0, 0).x.back()});
+    for (const Run &r : rs)
+      t_end = std::min({t_end, r.profile_end, r.wg1.x.back()});
+    for (Run &r : rs) {
+      if (r.profile_end > t_end + 1e-9)
+        r.profile = mean_hull_profile(r.profile_csv(), t0, t_end);
+      if (r.wg1.x.back() > t_end + 1e-9)
+        r.wg1 = gauge_series(r.gauges_csv(), "WG1", t0, t_end);
     }
   }
   for (Run &r : rs) {
-    r.profile = mean_hull_profile(r.dir / "post" / "hull_wave_profile.csv", t0, t_end);
-    r.wg1 = gauge_series(r.dir / "post" / "gauges.csv", "WG1", t0, t_end);
     // sph-run writes run_log.csv beside the snapshots; snapshots moved into DIR/run leave it
     // in DIR.
     fs::path log = r.snapshots / "run_log.csv";

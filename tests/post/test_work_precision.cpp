@@ -295,6 +295,11 @@ TEST_F(WorkPrecision, AnOpenEndIsTheRunsCommonEnd) {
       }
     }
   }
+  double last = 0; // the latest time averaged, with the window open and closed
+  post::mean_hull_profile(coarse / "post" / "hull_wave_profile.csv", 1.0, 0.0, &last);
+  EXPECT_DOUBLE_EQ(last, 3.0);
+  post::mean_hull_profile(coarse / "post" / "hull_wave_profile.csv", 1.0, 2.6, &last);
+  EXPECT_DOUBLE_EQ(last, 2.5);
   // A closed end past both runs' ends keeps what each has: the coarse run's later rows count.
   for (const auto &r : post::kcs_work_precision({coarse, fine}, 6.0, 1.0, 3.0))
     if (r.variant == "kcs_coarse" && r.error_name == "wg1_mean_rel") {

@@ -40,8 +40,10 @@ struct Curve {
 };
 
 /// The hull wave profile z/Lpp against x/Lpp, averaged over the rows of hull_wave_profile.csv
-/// with t0 <= time <= t1 (NaN values, where the hull side is dry, left out).
-Curve mean_hull_profile(const std::filesystem::path &csv, double t0, double t1);
+/// with t0 <= time <= t1 (t1 <= 0: to the last row; NaN values, where the hull side is dry, left
+/// out). t_last, if given, gets the latest time averaged.
+Curve mean_hull_profile(const std::filesystem::path &csv, double t0, double t1,
+                        double *t_last = nullptr);
 
 /// The first crest and the first trough of a hull wave profile (Fig. 6), on its points in
 /// ascending x: the first crest is the highest point from the first point above z = 0 up to the
