@@ -965,29 +965,117 @@ template <int D> struct Series {
     return true;
   }
 
+  // The gauge series the products are made from: sph-run's log of the [post] gauges where it
+  // holds them all and agrees with the snapshots (choose_gauge_series), else the snapshots.
+  std::vector<double> gauge_t;
+  std::vector<std::vector<double>> gauge_rows; // per time, per gauge
+  std::string gauge_source;                    // says where they come from, in the CSV headers
+
+  /// sph-run logs the [post] gauges at every monitor_interval (monitors.csv beside the snapshots,
+  /// columns gauge_NAME, z_p [m]), the same Eq. 7 reading on the same column as the snapshots'.
+  /// That log is used, over the snapshots' time span, when it has a column for every gauge and
+  /// its rows at the snapshot times agree with the snapshot readings within dx/1000 (they differ
+  /// by round-off, or where a gauge is near a solid and sph-post corrects it for the wall); else
+  /// the snapshot readings are used, with a warning that says why.
+  void choose_gauge_series() {
+    gauge_t = times;
+    gauge_rows = gauge_z;
+    gauge_source = "the snapshots";
+    const fs::path log = x.run_dir / "monitors.csv";
+    if (times.empty() || !fs::exists(log))
+      return;
+    const std::string hint = "sph-run writes it beside the snapshots";
+    const std::vector<std::string> header = read_csv_header(log, hint);
+    std::vector<std::string> names{"time"};
+    std::string missing;
+    for (const GaugePoint &g : gauges) {
+      names.push_back("gauge_" + g.name);
+      if (std::find(header.begin(), header.end(), names.back()) == header.end())
+        missing += " " + g.name;
+    }
+    if (!missing.empty()) {
+      x.say("gauges: from the snapshots: " + log.string() + " logs no column for" + missing +
+            " (sph-run logs the [post] gauges from this version on)");
+      return;
+    }
+    const auto col = read_csv_columns(log, names, hint);
+    const std::vector<double> &t = col[0];
+    const double tol_t = 1e-6, tol_z = x.c.dx / 1000;
+    double worst = 0;
+    std::string worst_gauge;
+    std::size_t matched = 0;
+    for (std::size_t n = 0; n < times.size(); ++n) {
+      const auto it = std::lower_bound(t.begin(), t.end(), times[n] - tol_t);
+      if (it == t.end() || *it > times[n] + tol_t)
+        continue;
+      ++matched;
+      const std::size_t r = std::size_t(it - t.begin());
+      for (std::size_t k = 0; k < gauges.size(); ++k) {
+        const double a = col[k + 1][r], b = gauge_z[n][k];
+        const double d = std::isnan(a) && std::isnan(b)   ? 0.0
+                         : std::isnan(a) || std::isnan(b) ? std::numeric_limits<double>::infinity()
+                                                          : std::abs(a - b);
+        if (d > worst || worst_gauge.empty()) {
+          worst = std::max(worst, d);
+          worst_gauge = gauges[k].name;
+        }
+      }
+    }
+    std::ostringstream m;
+    m.precision(3);
+    if (matched == 0) {
+      m << "warning: gauges from the snapshots: " << log.string()
+        << " has no row at a snapshot's time";
+      x.say(m.str());
+      return;
+    }
+    if (!(worst <= tol_z)) {
+      m << "warning: gauges from the snapshots: " << log.string() << " disagrees with them by "
+        << worst << " m at " << worst_gauge << " (more than dx/1000)";
+      x.say(m.str());
+      return;
+    }
+    gauge_t.clear();
+    gauge_rows.clear();
+    for (std::size_t r = 0; r < t.size(); ++r) {
+      if (t[r] < times.front() - tol_t || t[r] > times.back() + tol_t ||
+          (!gauge_t.empty() && !(t[r] > gauge_t.back())))
+        continue;
+      gauge_t.push_back(t[r]);
+      std::vector<double> z(gauges.size());
+      for (std::size_t k = 0; k < gauges.size(); ++k)
+        z[k] = col[k + 1][r];
+      gauge_rows.push_back(std::move(z));
+    }
+    m << "sph-run's " << log.string() << " (" << gauge_t.size() << " rows; at the " << matched
+      << " snapshot times within " << worst << " m of the snapshot readings)";
+    gauge_source = m.str();
+    x.say("gauges: from " + gauge_source);
+  }
+
   /// gauges_mean.csv: each gauge's mean, standard deviation, lowest and highest reading over the
-  /// snapshots of the window [mean_map_start, mean_map_end] where it was wet; the means also on
-  /// the progress line. Nothing when no snapshot falls in the window.
+  /// samples of the window [mean_map_start, mean_map_end] where it was wet; the means also on
+  /// the progress line. Nothing when no sample falls in the window.
   void finish_gauge_means() {
     const Frame &fr = x.frame;
-    std::vector<std::size_t> in; // the snapshots of the window
-    for (std::size_t t = 0; t < times.size(); ++t)
-      if (in_mean_window(x.p, times[t]))
+    std::vector<std::size_t> in; // the samples of the window
+    for (std::size_t t = 0; t < gauge_t.size(); ++t)
+      if (in_mean_window(x.p, gauge_t[t]))
         in.push_back(t);
     if (in.empty() || gauges.empty())
       return;
     std::ofstream o(x.out("gauges_mean.csv"));
     o.precision(8);
     std::ostringstream what, line;
-    what << "wave gauges over t in [" << times[in.front()] << ", " << times[in.back()] << "] s ("
-         << in.size() << " snapshots): z_p [m] of the free surface, over the snapshots where the "
-         << "gauge was wet (samples)";
+    what << "wave gauges over t in [" << gauge_t[in.front()] << ", " << gauge_t[in.back()]
+         << "] s (" << in.size() << " samples, from " << gauge_source
+         << "): z_p [m] of the free surface, over the samples where the gauge was wet (samples)";
     o << csv_header(fr, what.str()) << "gauge,x_p,y_p,mean,std,min,max,samples\n";
     line.precision(4);
-    line << "gauges: mean z_p over t in [" << times[in.front()] << ", " << times[in.back()]
+    line << "gauges: mean z_p over t in [" << gauge_t[in.front()] << ", " << gauge_t[in.back()]
          << "] s:";
     for (std::size_t k = 0; k < gauges.size(); ++k) {
-      const Stats st = stats_of(in.size(), [&](std::size_t r) { return gauge_z[in[r]][k]; });
+      const Stats st = stats_of(in.size(), [&](std::size_t r) { return gauge_rows[in[r]][k]; });
       o << gauges[k].name << "," << gauges[k].x << "," << gauges[k].y << "," << st.mean << ","
         << st.sd << "," << st.lo << "," << st.hi << "," << st.n << "\n";
       line << " " << gauges[k].name << " " << st.mean;
@@ -998,11 +1086,13 @@ template <int D> struct Series {
 
   void finish_gauges() {
     const Frame &fr = x.frame;
+    choose_gauge_series();
     {
       std::ofstream o(x.out("gauges.csv"));
       o.precision(8);
       o << csv_header(fr, "wave gauges, Eq. 7 (sph::wave_gauge: indicator 0.5, points dx/8 "
-                          "apart): z_p of the free surface [m], NaN where dry");
+                          "apart): z_p of the free surface [m], NaN where dry; from " +
+                              gauge_source);
       o << "# gauge positions (x_p, y_p) [m]:";
       for (auto &g : gauges)
         o << " " << g.name << " (" << g.x << (fr.dim == 3 ? ", " + std::to_string(g.y) : "") << ")";
@@ -1010,9 +1100,9 @@ template <int D> struct Series {
       for (auto &g : gauges)
         o << "," << g.name;
       o << "\n";
-      for (std::size_t t = 0; t < times.size(); ++t) {
-        o << times[t];
-        for (double z : gauge_z[t])
+      for (std::size_t t = 0; t < gauge_t.size(); ++t) {
+        o << gauge_t[t];
+        for (double z : gauge_rows[t])
           o << "," << z;
         o << "\n";
       }
@@ -1025,9 +1115,9 @@ template <int D> struct Series {
     const fs::path dat = x.tmp / "gauges.dat";
     {
       std::ofstream d(dat);
-      for (std::size_t t = 0; t < times.size(); ++t) {
-        d << times[t];
-        for (double z : gauge_z[t])
+      for (std::size_t t = 0; t < gauge_t.size(); ++t) {
+        d << gauge_t[t];
+        for (double z : gauge_rows[t])
           d << " " << z * nd(fr);
         d << "\n";
       }
@@ -1253,29 +1343,16 @@ void check_window(const sph::PostSpec &p, const std::filesystem::path &run_dir) 
 }
 
 std::vector<GaugePoint> kcs_table2() {
-  // Xu, Sun et al. (2024), Table 2: x from the FP towards the stern, y from the centreplane [m].
-  static const double xs[5] = {0.000, 0.304, 0.850, 1.518, 2.732};
-  static const double ys[5][3] = {{0.188, 0.607, 0.996},
-                                  {0.304, 0.716, 1.105},
-                                  {0.437, 0.826, 1.214},
-                                  {0.467, 0.871, 1.275},
-                                  {0.467, 0.871, 1.275}};
   std::vector<GaugePoint> g;
-  for (int i = 0; i < 5; ++i)
-    for (int j = 0; j < 3; ++j) {
-      char group[32];
-      std::snprintf(group, sizeof group, "x%.3f", xs[i]);
-      g.push_back({"WG" + std::to_string(3 * i + j + 1), group, xs[i], ys[i][j], true});
-    }
+  for (const auto &s : sph::kcs_table2_gauges())
+    g.push_back({s.name, s.group, s.position[0], s.position[1], true});
   return g;
 }
 
 std::vector<GaugePoint> gauge_list(const sph::PostSpec &p) {
   std::vector<GaugePoint> g;
-  if (p.kcs_table2)
-    g = kcs_table2();
-  for (const auto &s : p.gauges_list)
-    g.push_back({s.name, s.group, s.position[0], s.position[1]});
+  for (const auto &s : sph::post_gauges(p))
+    g.push_back({s.name, s.group, s.position[0], s.position[1], s.table2});
   return g;
 }
 

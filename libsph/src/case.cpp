@@ -12,6 +12,7 @@
 #include <charconv>
 #include <climits>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <functional>
@@ -815,6 +816,32 @@ Case read_case(const std::filesystem::path &file) {
   Case c = parse_case(text.str(), file);
   c.file = file;
   return c;
+}
+
+std::vector<PostGaugeSpec> kcs_table2_gauges() {
+  // Xu, Sun et al. (2024), Table 2: x from the FP towards the stern, y from the centreplane [m].
+  static const double xs[5] = {0.000, 0.304, 0.850, 1.518, 2.732};
+  static const double ys[5][3] = {{0.188, 0.607, 0.996},
+                                  {0.304, 0.716, 1.105},
+                                  {0.437, 0.826, 1.214},
+                                  {0.467, 0.871, 1.275},
+                                  {0.467, 0.871, 1.275}};
+  std::vector<PostGaugeSpec> g;
+  for (int i = 0; i < 5; ++i)
+    for (int j = 0; j < 3; ++j) {
+      char group[32];
+      std::snprintf(group, sizeof group, "x%.3f", xs[i]);
+      g.push_back({"WG" + std::to_string(3 * i + j + 1), {xs[i], ys[i][j], 0.0}, group, true});
+    }
+  return g;
+}
+
+std::vector<PostGaugeSpec> post_gauges(const PostSpec &p) {
+  std::vector<PostGaugeSpec> g;
+  if (p.kcs_table2)
+    g = kcs_table2_gauges();
+  g.insert(g.end(), p.gauges_list.begin(), p.gauges_list.end());
+  return g;
 }
 
 double sound_speed(const Case &c) {

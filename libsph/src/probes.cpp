@@ -134,6 +134,74 @@ double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const Wen
   return std::numeric_limits<double>::quiet_NaN();
 }
 
+template <int D>
+double wave_gauge_at_wall(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                          const WendlandC2<D> &kernel, const std::array<Real, D - 1> &horizontal,
+                          double z_min, double z_max, double dx) {
+  const double dz = dx / 8;
+  std::array<Real, D> x;
+  for (int c = 0; c < D - 1; ++c)
+    x[c] = horizontal[c];
+  IndexRange rows[CellGrid<D>::rows];
+  // With a symmetry plane (half ship) the mirror images of the particles near it count too, as
+  // in the solver's sums: those within the support of x are the particles within the support of
+  // x's own mirror image.
+  const bool mirror = D == 3 && grid.has_symmetry_plane() &&
+                      double(horizontal[1]) - grid.symmetry_plane() < double(kernel.support);
+  double f = 0, g = 0; // fluid and solid indicators at a point
+  const auto gather = [&](const std::array<Real, D> &p) {
+    const int nr = grid.neighbour_rows_of_point(p, rows);
+    for (int r = 0; r < nr; ++r)
+      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+        Real r2 = 0;
+        for (int c = 0; c < D; ++c) {
+          const Real d = p[c] - ps.pos[c][j];
+          r2 += d * d;
+        }
+        if (r2 < kernel.support2)
+          (ps.kind[j] == static_cast<std::uint8_t>(Kind::ghost) ? g : f) +=
+              double(kernel.W(r2)) * ps.mass[j] / ps.rho[j];
+      }
+  };
+  double above = 0; // F / (1 - G) at the point above
+  bool above_valid = false;
+  for (double z = z_max; z >= z_min; z -= dz) {
+    x[D - 1] = Real(z);
+    f = g = 0;
+    gather(x);
+    if (mirror) {
+      std::array<Real, D> xm = x;
+      xm[1] = Real(2.0 * grid.symmetry_plane() - double(x[1]));
+      gather(xm);
+    }
+    if (g >= 0.5) { // inside the solid: no free surface here
+      above_valid = false;
+      continue;
+    }
+    const double phi = f / (1.0 - g);
+    if (phi >= gauge_threshold)
+      return above_valid ? z + dz * (phi - gauge_threshold) / (phi - above) : z;
+    above = phi;
+    above_valid = true;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
+
+template <int D> std::array<double, 2> wave_gauge_column(const ParticleStore<D> &ps, double h) {
+  double lo = std::numeric_limits<double>::max(), hi = std::numeric_limits<double>::lowest();
+  double top = hi; // of all particles, where there is no fluid
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    const double z = ps.pos[D - 1][i];
+    lo = std::min(lo, z);
+    top = std::max(top, z);
+    if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost))
+      hi = std::max(hi, z);
+  }
+  if (ps.size() == 0)
+    return {0.0, 0.0};
+  return {lo, (hi == std::numeric_limits<double>::lowest() ? top : hi) + 2.0 * h};
+}
+
 template <int D> double front_position(const ParticleStore<D> &ps) {
   double xmax = std::numeric_limits<double>::lowest();
   for (std::size_t i = 0; i < ps.size(); ++i)
@@ -153,6 +221,10 @@ template <int D> double front_position(const ParticleStore<D> &ps) {
   template double wave_gauge<D>(const ParticleStore<D> &, const CellGrid<D> &,                     \
                                 const WendlandC2<D> &, const std::array<Real, D - 1> &, double,    \
                                 double, double);                                                   \
+  template double wave_gauge_at_wall<D>(const ParticleStore<D> &, const CellGrid<D> &,             \
+                                        const WendlandC2<D> &, const std::array<Real, D - 1> &,    \
+                                        double, double, double);                                   \
+  template std::array<double, 2> wave_gauge_column<D>(const ParticleStore<D> &, double);           \
   template double front_position<D>(const ParticleStore<D> &);
 SPH_INSTANTIATE(2)
 SPH_INSTANTIATE(3)

@@ -86,6 +86,23 @@ public:
       head << ",p_" << p.name;
     for (auto &g : c.wave_gauges)
       head << ",eta_" << g.name;
+    // The [post] gauges (Table 2, [[post.gauge]]), z_p in the [post] frame, at the tank positions
+    // x = x_fp + x_direction x_p, y = y_centreplane + y_p; those outside the tank are left out
+    // (sph-post leaves out the Table 2 ones and stops at a listed one).
+    for (const PostGaugeSpec &g : post_gauges(c.post)) {
+      std::array<Real, D - 1> x;
+      x[0] = Real(c.post.x_fp + c.post.x_direction * g.position[0]);
+      if constexpr (D == 3)
+        x[1] = Real(c.post.y_centreplane + g.position[1]);
+      bool inside = true;
+      if (c.tank)
+        for (int d = 0; d < D - 1; ++d)
+          inside &= x[d] >= c.tank->min[d] && x[d] <= c.tank->max[d];
+      if (!inside)
+        continue;
+      post_gauges_.push_back(x);
+      head << ",gauge_" << g.name;
+    }
     // Force of the fluid on each solid [N; N/m in 2D] (the half hull in a half-ship scene):
     // the total and its viscous part.
     for (auto &b : bodies(c))
@@ -147,18 +164,21 @@ public:
         x[d] = Real(p.position[d]);
       out_ << "," << probe_pressure<D>(ps, s.grid(), s.kernel(), s.physics(), x);
     }
-    if (!c_.wave_gauges.empty()) {
-      double zmin = 1e300, zmax = -1e300;
-      for (Real z : ps.pos[D - 1]) {
-        zmin = std::min(zmin, double(z));
-        zmax = std::max(zmax, double(z));
-      }
+    if (!c_.wave_gauges.empty() || !post_gauges_.empty()) {
+      // Eq. 7 on the column sph-post's gauges scan too (the same reading at a snapshot's time).
+      const std::array<double, 2> z = wave_gauge_column<D>(ps, s.physics().h);
       for (auto &g : c_.wave_gauges) {
         std::array<Real, D - 1> x;
         for (int d = 0; d < D - 1; ++d)
           x[d] = Real(g.position[d]);
-        out_ << "," << wave_gauge<D>(ps, s.grid(), s.kernel(), x, zmin, zmax + 2 * c_.dx, c_.dx);
+        out_ << "," << wave_gauge<D>(ps, s.grid(), s.kernel(), x, z[0], z[1], c_.dx);
       }
+      // The [post] gauges read as sph-post reads them near a solid (equal to Eq. 7's plain
+      // reading where no ghost particle is near the column).
+      for (const auto &x : post_gauges_)
+        out_ << ","
+             << wave_gauge_at_wall<D>(ps, s.grid(), s.kernel(), x, z[0], z[1], c_.dx) -
+                    c_.post.water_level;
     }
     const auto solids = bodies(c_);
     if (!solids.empty())
@@ -208,6 +228,7 @@ public:
 private:
   const Case &c_;
   fs::path file_;
+  std::vector<std::array<Real, D - 1>> post_gauges_; // tank (x[, y]) of the logged [post] gauges
   std::ofstream out_;
 };
 

@@ -14,11 +14,13 @@
 #include <numbers>
 #include <sstream>
 
+#include "geom/box_scene.hpp"
 #include "post/field.hpp"
 #include "post/products.hpp"
 #include "post/vtk_io.hpp"
 #include "post/work_precision.hpp"
 #include "sph/case.hpp"
+#include "sph/run.hpp"
 #include "sph/snapshot.hpp"
 #include "sph/solid_distance.hpp"
 
@@ -862,6 +864,160 @@ TEST(PostSpeed, AllProductsOfAMillionParticles) {
     std::printf("products kept in %s\n", (dir / "post").c_str());
   else
     fs::remove_all(dir);
+}
+
+TEST_F(PostTest, GaugeSeriesFromTheRunsMonitors) {
+  // A 2D dam break (column 0.2 x 0.4 m, dx 0.01) run by sph-run's driver for 0.3 s, snapshots
+  // every 0.1 s, monitors every 0.02 s. The [post] frame is turned round (x_fp = 0.6, x_direction
+  // -x) and lifted (water_level = 0.1): G0 at x_p = 0.5 is tank x = 0.1, in the column, where an
+  // [[output.wave_gauge]] also stands; G1 at x_p = 0.2 is tank x = 0.4, dry until the surge comes.
+  const std::string text = R"([scene]
+name = "gauge_log"
+dimension = 2
+[fluid]
+gravity = [0.0, -9.81]
+expected_depth = 0.4
+[geometry]
+dx = 0.01
+[geometry.tank]
+min = [0.0, 0.0]
+max = [0.8, 0.6]
+[[geometry.fluid]]
+min = [0.0, 0.0]
+max = [0.2, 0.4]
+[numerics]
+h_over_dx = 1.3
+t_end = 0.3
+[output]
+snapshot_interval = 0.1
+monitor_interval = 0.02
+[[output.wave_gauge]]
+name = "tank_G0"
+position = [0.1]
+[post]
+gauges = true
+x_fp = 0.6
+x_direction = "-x"
+water_level = 0.1
+[[post.gauge]]
+name = "G0"
+position = [0.5]
+[[post.gauge]]
+name = "G1"
+position = [0.2]
+)";
+  const sph::Case c = sph::parse_case(text, dir_ / "case.toml");
+  {
+    geom::FillReport rep;
+    const sph::ParticleStore<2> ps = geom::fill_box_scene<2>(c, &rep);
+    sph::SnapshotMeta m;
+    m.dx = c.dx;
+    m.h = rep.h;
+    m.c0 = rep.c0;
+    m.rho0 = c.density;
+    m.case_text = c.source_text;
+    m.case_name = c.name;
+    sph::write_snapshot(dir_ / "particles.h5", ps, m);
+  }
+  sph::RunOptions opt;
+  opt.out_dir = dir_ / "run";
+  opt.input = dir_ / "particles.h5";
+  sph::run_case(c, opt);
+
+  // sph-run's log: the [post] gauge G0 is the tank gauge at the same point less water_level, to
+  // the last printed digit (no ghost near: the wall-corrected reading is the plain one).
+  const auto mon = post::read_csv_columns(dir_ / "run" / "monitors.csv",
+                                          {"time", "eta_tank_G0", "gauge_G0", "gauge_G1"}, "");
+  ASSERT_EQ(mon[0].size(), 16u); // t = 0, 0.02, ..., 0.3
+  for (std::size_t r = 0; r < mon[0].size(); ++r)
+    EXPECT_NEAR(mon[2][r], mon[1][r] - 0.1, 1e-8) << "t = " << mon[0][r];
+
+  std::vector<std::string> said;
+  const auto products = post::parse_products("gauges");
+  post::make_products(c, dir_ / "run", dir_ / "post", products,
+                      [&](const std::string &m) { said.push_back(m); });
+  const auto dense = csv(dir_ / "post" / "gauges.csv");
+  ASSERT_EQ(dense.size(), 1u + 16u) << "the monitors' 16 rows";
+  // Physics: at t = 0 the column stands 0.4 m high (z_p 0.3) at G0 and G1 is dry; the column
+  // falls, and the surge reaches tank x = 0.4 within 0.3 s.
+  EXPECT_NEAR(std::stod(dense[1][1]), 0.3, 0.01 / 4);
+  EXPECT_EQ(dense[1][2], "nan");
+  EXPECT_LT(std::stod(dense[16][1]), 0.3 - 0.05);
+  EXPECT_GT(std::stod(dense[16][2]), -0.1);
+  std::size_t wet = 1;
+  while (wet < dense.size() && dense[wet][2] == "nan")
+    ++wet;
+  std::printf("dam break, monitored gauges at t = 0.3 s: G0 %s m, G1 %s m (z_p); G1 wet from "
+              "t = %s s\n",
+              dense[16][1].c_str(), dense[16][2].c_str(),
+              wet < dense.size() ? dense[wet][0].c_str() : "-");
+  bool from_log = false;
+  for (const auto &m : said)
+    from_log |= m.find("gauges: from sph-run's") != std::string::npos;
+  EXPECT_TRUE(from_log);
+
+  // Without the log the snapshots give the series (4 rows): the log agrees with them at their
+  // times within dx/1000 (the rule sph-post applies) and here within 1e-9 m.
+  fs::rename(dir_ / "run" / "monitors.csv", dir_ / "monitors.csv");
+  post::make_products(c, dir_ / "run", dir_ / "post", products);
+  const auto sparse = csv(dir_ / "post" / "gauges.csv");
+  ASSERT_EQ(sparse.size(), 1u + 4u);
+  for (std::size_t n = 1; n < sparse.size(); ++n)
+    for (int k : {1, 2}) {
+      const std::size_t r = 1 + 5 * (n - 1); // t = 0.1 (n - 1)
+      ASSERT_EQ(sparse[n][0], dense[r][0]);
+      if (sparse[n][k] == "nan")
+        EXPECT_EQ(dense[r][k], "nan");
+      else
+        EXPECT_NEAR(std::stod(dense[r][k]), std::stod(sparse[n][k]), 1e-9)
+            << "t = " << sparse[n][0] << ", gauge " << k;
+    }
+
+  // A log that disagrees at a snapshot's time (G0 moved by dx/100 at t = 0.1 s), or lacks a
+  // gauge's column: the snapshots, with a warning that names the gauge.
+  {
+    std::ifstream in(dir_ / "monitors.csv");
+    std::ofstream out(dir_ / "run" / "monitors.csv");
+    std::string line;
+    std::getline(in, line);
+    const auto head = line;
+    out << line << "\n";
+    std::size_t col = 0; // the index of gauge_G0
+    for (std::size_t at = 0; head.compare(at, 9, "gauge_G0,") != 0; at = head.find(',', at) + 1)
+      ++col;
+    while (std::getline(in, line)) {
+      std::vector<std::string> f;
+      std::stringstream ss(line);
+      for (std::string cell; std::getline(ss, cell, ',');)
+        f.push_back(cell);
+      if (std::abs(std::stod(f[0]) - 0.1) < 1e-9) {
+        std::ostringstream v;
+        v.precision(9);
+        v << std::stod(f[col]) + 1e-4;
+        f[col] = v.str();
+      }
+      for (std::size_t k = 0; k < f.size(); ++k)
+        out << (k ? "," : "") << f[k];
+      out << "\n";
+    }
+  }
+  said.clear();
+  post::make_products(c, dir_ / "run", dir_ / "post", products,
+                      [&](const std::string &m) { said.push_back(m); });
+  EXPECT_EQ(csv(dir_ / "post" / "gauges.csv").size(), 1u + 4u);
+  bool warned = false;
+  for (const auto &m : said)
+    warned |= m.find("disagrees") != std::string::npos && m.find("G0") != std::string::npos;
+  EXPECT_TRUE(warned);
+  std::ofstream(dir_ / "run" / "monitors.csv") << "time,max_speed,gauge_G0\n0,0,0.3\n";
+  said.clear();
+  post::make_products(c, dir_ / "run", dir_ / "post", products,
+                      [&](const std::string &m) { said.push_back(m); });
+  EXPECT_EQ(csv(dir_ / "post" / "gauges.csv").size(), 1u + 4u);
+  warned = false;
+  for (const auto &m : said)
+    warned |= m.find("no column for G1") != std::string::npos;
+  EXPECT_TRUE(warned);
 }
 
 TEST_F(PostTest, WindowOptionReplacesTheCasesWindow) {

@@ -67,10 +67,10 @@ public:
   /// Sum over ghost particles; body < 0: every solid, else only that solid index.
   double solid_indicator(const Point &x, int body = -1) const;
 
-  /// Wave gauge of Eq. 7 at a horizontal position (x[, y]): sph::wave_gauge, the definition of
-  /// sph-run's monitors (points dx/8 apart from 2h above the fluid down to the lowest particle,
-  /// the highest point where F >= 0.5, refined linearly), bit for bit where no ghost particle is
-  /// near the surface point; near solids, wall_gauge. NaN where the column is dry.
+  /// Wave gauge of Eq. 7 at a horizontal position (x[, y]): sph::wave_gauge on
+  /// sph::wave_gauge_column, the definition of sph-run's monitors (points dx/8 apart from 2h above
+  /// the fluid down to the lowest particle, the highest point where F >= 0.5, refined linearly);
+  /// near solids, wall_gauge (sph-run's sph::wave_gauge_at_wall). NaN where the column is dry.
   double gauge(const std::array<double, D - 1> &horizontal) const;
 
   /// Wave gauge next to a wall: the same column, with F / (1 - G) in place of F (G over all

@@ -118,8 +118,10 @@ struct WaveGaugeSpec {
 /// [[post.gauge]]: a wave gauge of sph-post (Eq. 7), at a horizontal position in the [post] frame.
 struct PostGaugeSpec {
   std::string name;
-  Vec3d position{};  // [m] (x[, y]) in the [post] frame: x from the FP, y from the centreplane
-  std::string group; // gauges of one group share a plot; "" -> "gauges"
+  Vec3d position{};    // [m] (x[, y]) in the [post] frame: x from the FP, y from the centreplane
+  std::string group;   // gauges of one group share a plot; "" -> "gauges"
+  bool table2 = false; // from the built-in Table 2 list (post.kcs_table2): where it falls outside
+                       // the domain it is left out with a warning; a listed one is an error
 };
 
 /// [post]: what sph-post makes, and the frame of its products. The product frame is
@@ -229,6 +231,13 @@ Case read_case(const std::filesystem::path &file);
 
 /// Parses case text (for tests); `name` is used in messages as the file name.
 Case parse_case(const std::string &text, const std::filesystem::path &name);
+
+/// The 15 wave gauges of the paper's Table 2 (KCS; x from the FP towards the stern, y from the
+/// centreplane [m], in the [post] frame), grouped by x station ("x0.000", ...).
+std::vector<PostGaugeSpec> kcs_table2_gauges();
+/// The gauges of [post]: Table 2 (if kcs_table2) followed by the [[post.gauge]] list. sph-run logs
+/// them at monitor_interval (monitors.csv, gauge_NAME: z_p [m]) and sph-post plots them.
+std::vector<PostGaugeSpec> post_gauges(const PostSpec &p);
 
 /// c0 of Eq. 2 (or the explicit sound_speed).
 double sound_speed(const Case &c);

@@ -35,6 +35,19 @@ template <int D>
 double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                   const std::array<Real, D - 1> &horizontal, double z_min, double z_max, double dx);
 
+/// wave_gauge next to a solid (a hull side): the same column with F / (1 - G) in place of F, G the
+/// same sum over the ghost particles, which is 1/2 at the free surface against a vertical wall
+/// and equals F where no ghost is near; points inside a solid (G >= 1/2) are skipped and break
+/// the refinement. sph-post's wall-corrected gauge (post::SnapshotField::wall_gauge).
+template <int D>
+double wave_gauge_at_wall(const ParticleStore<D> &ps, const CellGrid<D> &grid,
+                          const WendlandC2<D> &kernel, const std::array<Real, D - 1> &horizontal,
+                          double z_min, double z_max, double dx);
+
+/// The column a wave gauge scans, [z_min, z_max] in the vertical: from 2h above the highest
+/// fluid-like particle down to the lowest particle (sph-post's gauges scan the same column).
+template <int D> std::array<double, 2> wave_gauge_column(const ParticleStore<D> &ps, double h);
+
 /// Force of the fluid on the solid `body` [N] (per metre in 2D): minus the fluid's acceleration
 /// terms of Eq. 3 between the body's ghost particles g and the fluid-like particles i,
 ///   pressure  F_p = sum_g sum_i V_g V_i (p_i + p_g) grad_i W_ig,
