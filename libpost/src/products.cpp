@@ -1015,8 +1015,8 @@ template <int D> struct Series {
         const double d = std::isnan(a) && std::isnan(b)   ? 0.0
                          : std::isnan(a) || std::isnan(b) ? std::numeric_limits<double>::infinity()
                                                           : std::abs(a - b);
-        if (d > worst || worst_gauge.empty()) {
-          worst = std::max(worst, d);
+        if (worst_gauge.empty() || d > worst) {
+          worst = d;
           worst_gauge = gauges[k].name;
         }
       }

@@ -25,6 +25,26 @@ void for_each_near(const ParticleStore<D> &ps, const CellGrid<D> &grid, const We
         f(j, d, k.W(r2));
     }
 }
+/// Eq. 7's scan down a vertical column: points dz apart from z_max down to z_min, `phi(z)` the
+/// indicator there, or NaN at a point to pass over (inside a solid), which breaks the refinement.
+/// Returns the highest point where phi >= gauge_threshold, refined linearly towards the point
+/// above it; NaN where there is none (a dry column).
+template <class Phi> double scan_column(double z_min, double z_max, double dz, Phi &&phi) {
+  double above = 0; // phi at the point above
+  bool above_valid = false;
+  for (double z = z_max; z >= z_min; z -= dz) {
+    const double s = phi(z);
+    if (std::isnan(s)) {
+      above_valid = false;
+      continue;
+    }
+    if (s >= gauge_threshold)
+      return above_valid ? z + dz * (s - gauge_threshold) / (s - above) : z;
+    above = s;
+    above_valid = true;
+  }
+  return std::numeric_limits<double>::quiet_NaN();
+}
 } // namespace
 
 template <int D>
@@ -115,30 +135,19 @@ template <int D>
 double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                   const std::array<Real, D - 1> &horizontal, double z_min, double z_max,
                   double dx) {
-  const double dz = dx / 8;
   std::array<Real, D> x;
   for (int c = 0; c < D - 1; ++c)
     x[c] = horizontal[c];
-  double above = 0; // indicator at the point above
-  for (double z = z_max; z >= z_min; z -= dz) {
+  return scan_column(z_min, z_max, dx / 8, [&](double z) {
     x[D - 1] = Real(z);
-    const double s = fluid_indicator<D>(ps, grid, kernel, x);
-    if (s >= gauge_threshold) {
-      if (z == z_max)
-        return z;
-      // Linear interpolation between z (s >= threshold) and z + dz (above < threshold).
-      return z + dz * (s - gauge_threshold) / (s - above);
-    }
-    above = s;
-  }
-  return std::numeric_limits<double>::quiet_NaN();
+    return fluid_indicator<D>(ps, grid, kernel, x);
+  });
 }
 
 template <int D>
 double wave_gauge_at_wall(const ParticleStore<D> &ps, const CellGrid<D> &grid,
                           const WendlandC2<D> &kernel, const std::array<Real, D - 1> &horizontal,
                           double z_min, double z_max, double dx) {
-  const double dz = dx / 8;
   std::array<Real, D> x;
   for (int c = 0; c < D - 1; ++c)
     x[c] = horizontal[c];
@@ -163,9 +172,7 @@ double wave_gauge_at_wall(const ParticleStore<D> &ps, const CellGrid<D> &grid,
               double(kernel.W(r2)) * ps.mass[j] / ps.rho[j];
       }
   };
-  double above = 0; // F / (1 - G) at the point above
-  bool above_valid = false;
-  for (double z = z_max; z >= z_min; z -= dz) {
+  return scan_column(z_min, z_max, dx / 8, [&](double z) {
     x[D - 1] = Real(z);
     f = g = 0;
     gather(x);
@@ -174,17 +181,9 @@ double wave_gauge_at_wall(const ParticleStore<D> &ps, const CellGrid<D> &grid,
       xm[1] = Real(2.0 * grid.symmetry_plane() - double(x[1]));
       gather(xm);
     }
-    if (g >= 0.5) { // inside the solid: no free surface here
-      above_valid = false;
-      continue;
-    }
-    const double phi = f / (1.0 - g);
-    if (phi >= gauge_threshold)
-      return above_valid ? z + dz * (phi - gauge_threshold) / (phi - above) : z;
-    above = phi;
-    above_valid = true;
-  }
-  return std::numeric_limits<double>::quiet_NaN();
+    // Inside the solid (G >= 1/2) there is no free surface: the point is passed over.
+    return g >= 0.5 ? std::numeric_limits<double>::quiet_NaN() : f / (1.0 - g);
+  });
 }
 
 template <int D> std::array<double, 2> wave_gauge_column(const ParticleStore<D> &ps, double h) {
