@@ -7,6 +7,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -976,15 +977,15 @@ position = [0.2]
   // A log that disagrees at a snapshot's time (G0 moved by dx/100 at t = 0.1 s), or lacks a
   // gauge's column: the snapshots, with a warning that names the gauge.
   {
+    const auto head = post::read_csv_header(dir_ / "monitors.csv", "");
+    const auto g0 = std::find(head.begin(), head.end(), "gauge_G0");
+    ASSERT_NE(g0, head.end());
+    const std::size_t col = std::size_t(g0 - head.begin());
     std::ifstream in(dir_ / "monitors.csv");
     std::ofstream out(dir_ / "run" / "monitors.csv");
     std::string line;
     std::getline(in, line);
-    const auto head = line;
     out << line << "\n";
-    std::size_t col = 0; // the index of gauge_G0
-    for (std::size_t at = 0; head.compare(at, 9, "gauge_G0,") != 0; at = head.find(',', at) + 1)
-      ++col;
     while (std::getline(in, line)) {
       std::vector<std::string> f;
       std::stringstream ss(line);
