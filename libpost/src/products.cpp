@@ -1000,7 +1000,8 @@ template <int D> struct Series {
     }
     const auto col = read_csv_columns(log, names, hint);
     const std::vector<double> &t = col[0];
-    const double tol_t = 1e-6, tol_z = x.c.dx / 1000;
+    // sph-run prints times to 9 significant digits: 1e-6 s, and relative 1e-8 beyond 100 s.
+    const double tol_t = 1e-6 + 1e-8 * std::abs(times.back()), tol_z = x.c.dx / 1000;
     double worst = 0;
     std::string worst_gauge;
     std::size_t matched = 0;

@@ -45,6 +45,55 @@ template <class Phi> double scan_column(double z_min, double z_max, double dz, P
   }
   return std::numeric_limits<double>::quiet_NaN();
 }
+/// The fluid and solid indicators F and G of Eq. 7 at the points of a vertical column, with the
+/// mirror images across a symmetry plane (half ship) counted as in the solver's sums: those
+/// within the support of x are the particles within the support of x's own mirror image.
+template <int D> class ColumnIndicators {
+public:
+  ColumnIndicators(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                   const std::array<Real, D - 1> &horizontal)
+      : ps_(ps), grid_(grid), kernel_(kernel),
+        mirror_(D == 3 && grid.has_symmetry_plane() &&
+                double(horizontal[D == 3 ? 1 : 0]) - grid.symmetry_plane() <
+                    double(kernel.support)) {
+    for (int c = 0; c < D - 1; ++c)
+      x_[c] = horizontal[c];
+  }
+  /// F and G at height z.
+  void at(double z) {
+    x_[D - 1] = Real(z);
+    f = g = 0;
+    gather(x_);
+    if (mirror_) {
+      std::array<Real, D> xm = x_;
+      xm[1] = Real(2.0 * grid_.symmetry_plane() - double(x_[1]));
+      gather(xm);
+    }
+  }
+  double f = 0, g = 0;
+
+private:
+  void gather(const std::array<Real, D> &p) {
+    IndexRange rows[CellGrid<D>::rows];
+    const int nr = grid_.neighbour_rows_of_point(p, rows);
+    for (int r = 0; r < nr; ++r)
+      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
+        Real r2 = 0;
+        for (int c = 0; c < D; ++c) {
+          const Real d = p[c] - ps_.pos[c][j];
+          r2 += d * d;
+        }
+        if (r2 < kernel_.support2)
+          (ps_.kind[j] == static_cast<std::uint8_t>(Kind::ghost) ? g : f) +=
+              double(kernel_.W(r2)) * ps_.mass[j] / ps_.rho[j];
+      }
+  }
+  const ParticleStore<D> &ps_;
+  const CellGrid<D> &grid_;
+  const WendlandC2<D> &kernel_;
+  const bool mirror_;
+  std::array<Real, D> x_{};
+};
 } // namespace
 
 template <int D>
@@ -135,12 +184,10 @@ template <int D>
 double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                   const std::array<Real, D - 1> &horizontal, double z_min, double z_max,
                   double dx) {
-  std::array<Real, D> x;
-  for (int c = 0; c < D - 1; ++c)
-    x[c] = horizontal[c];
+  ColumnIndicators<D> col(ps, grid, kernel, horizontal);
   return scan_column(z_min, z_max, dx / 8, [&](double z) {
-    x[D - 1] = Real(z);
-    return fluid_indicator<D>(ps, grid, kernel, x);
+    col.at(z);
+    return col.f;
   });
 }
 
@@ -148,41 +195,11 @@ template <int D>
 double wave_gauge_at_wall(const ParticleStore<D> &ps, const CellGrid<D> &grid,
                           const WendlandC2<D> &kernel, const std::array<Real, D - 1> &horizontal,
                           double z_min, double z_max, double dx) {
-  std::array<Real, D> x;
-  for (int c = 0; c < D - 1; ++c)
-    x[c] = horizontal[c];
-  IndexRange rows[CellGrid<D>::rows];
-  // With a symmetry plane (half ship) the mirror images of the particles near it count too, as
-  // in the solver's sums: those within the support of x are the particles within the support of
-  // x's own mirror image.
-  const bool mirror = D == 3 && grid.has_symmetry_plane() &&
-                      double(horizontal[1]) - grid.symmetry_plane() < double(kernel.support);
-  double f = 0, g = 0; // fluid and solid indicators at a point
-  const auto gather = [&](const std::array<Real, D> &p) {
-    const int nr = grid.neighbour_rows_of_point(p, rows);
-    for (int r = 0; r < nr; ++r)
-      for (std::uint32_t j = rows[r].begin; j < rows[r].end; ++j) {
-        Real r2 = 0;
-        for (int c = 0; c < D; ++c) {
-          const Real d = p[c] - ps.pos[c][j];
-          r2 += d * d;
-        }
-        if (r2 < kernel.support2)
-          (ps.kind[j] == static_cast<std::uint8_t>(Kind::ghost) ? g : f) +=
-              double(kernel.W(r2)) * ps.mass[j] / ps.rho[j];
-      }
-  };
+  ColumnIndicators<D> col(ps, grid, kernel, horizontal);
   return scan_column(z_min, z_max, dx / 8, [&](double z) {
-    x[D - 1] = Real(z);
-    f = g = 0;
-    gather(x);
-    if (mirror) {
-      std::array<Real, D> xm = x;
-      xm[1] = Real(2.0 * grid.symmetry_plane() - double(x[1]));
-      gather(xm);
-    }
+    col.at(z);
     // Inside the solid (G >= 1/2) there is no free surface: the point is passed over.
-    return g >= 0.5 ? std::numeric_limits<double>::quiet_NaN() : f / (1.0 - g);
+    return col.g >= 0.5 ? std::numeric_limits<double>::quiet_NaN() : col.f / (1.0 - col.g);
   });
 }
 

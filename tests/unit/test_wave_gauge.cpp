@@ -76,12 +76,25 @@ TEST(WaveGauge, SymmetryPlaneCountsTheMirrorImages) {
   const std::array<double, 2> col = sph::wave_gauge_column<3>(ps, h);
   const std::array<Real, 2> at_plane{Real(0.2), Real(0.01)};
   const double half = sph::wave_gauge_at_wall<3>(ps, grid, kernel, at_plane, col[0], col[1], dx);
+  const double plain_half = sph::wave_gauge<3>(ps, grid, kernel, at_plane, col[0], col[1], dx);
+  // 2h + dx from the plane, out of the mirror images' reach.
+  const std::array<Real, 2> beyond{Real(0.2), Real(2 * h + dx)};
+  const double beyond_without = sph::wave_gauge<3>(ps, grid, kernel, beyond, col[0], col[1], dx);
   grid.set_symmetry_plane(0);
   const double whole = sph::wave_gauge_at_wall<3>(ps, grid, kernel, at_plane, col[0], col[1], dx);
+  // The plain gauge ([[output.wave_gauge]]) counts them too; no ghost here, so it reads as the
+  // wall-corrected one, bit for bit.
+  const double plain_whole = sph::wave_gauge<3>(ps, grid, kernel, at_plane, col[0], col[1], dx);
   std::printf("gauge dx/2 from a symmetry plane: %.3g dx with the mirror images, %.3g dx without\n",
               whole / dx, half / dx);
   EXPECT_NEAR(whole, 0.0, dx / 4);
   EXPECT_TRUE(std::isnan(half) || std::abs(half) > dx / 2) << half;
+  EXPECT_EQ(plain_whole, whole);
+  EXPECT_EQ(plain_half, half);
+  // Beyond their reach the plane changes nothing.
+  const double beyond_with = sph::wave_gauge<3>(ps, grid, kernel, beyond, col[0], col[1], dx);
+  EXPECT_EQ(beyond_with, beyond_without);
+  EXPECT_NEAR(beyond_with, 0.0, dx / 4);
 }
 
 } // namespace

@@ -30,7 +30,8 @@ double fluid_indicator(const ParticleStore<D> &ps, const CellGrid<D> &grid,
 
 /// Free-surface elevation at horizontal position (x[, y]) (Eq. 7): the highest point of a
 /// vertical column of points spaced dx/8 where the fluid indicator reaches gauge_threshold,
-/// refined by linear interpolation. Returns NaN where the column holds no fluid.
+/// refined by linear interpolation. With a symmetry plane in `grid` (half ship) the mirror images
+/// of the particles near it count too. Returns NaN where the column holds no fluid.
 template <int D>
 double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                   const std::array<Real, D - 1> &horizontal, double z_min, double z_max, double dx);
