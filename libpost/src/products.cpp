@@ -30,6 +30,24 @@ namespace {
 
 constexpr double nan = std::numeric_limits<double>::quiet_NaN();
 
+/// A file sph-post writes: done() closes it and throws PostError naming it when a write failed
+/// (a full disk), so that a short file never replaces a good one in the post folder.
+class ProductFile : public std::ofstream {
+public:
+  explicit ProductFile(const fs::path &file) : std::ofstream(file), file_(file) { check(); }
+  void done() {
+    close();
+    check();
+  }
+
+private:
+  void check() const {
+    if (fail())
+      throw PostError(file_.string() + ": cannot write (disk full or no permission?)");
+  }
+  fs::path file_;
+};
+
 const std::vector<std::pair<std::string, bool Products::*>> product_names = {
     {"particles", &Products::particles}, {"free_surface", &Products::free_surface},
     {"gauges", &Products::gauges},       {"mean_map", &Products::mean_map},
@@ -603,7 +621,7 @@ template <int D> struct Series {
     const Frame &fr = x.frame;
     const std::string unit_a = D == 3 ? "m^2" : "m", unit_v = D == 3 ? "m^3" : "m^2";
     {
-      std::ofstream o(x.out("breaking.csv"));
+      ProductFile o(x.out("breaking.csv"));
       o.precision(8);
       o << csv_header(fr,
                       "overturning water (the breaking region): columns of the indicator "
@@ -619,6 +637,7 @@ template <int D> struct Series {
                           "water above the air; x_p and y_p range of those columns, NaN if none")
         << "time,columns,area,volume,x_p_min,x_p_max" << (D == 3 ? ",y_p_max" : "") << "\n"
         << breaking_csv.str();
+      o.done();
     }
     if (break_snapshots > 0) {
       std::ostringstream m;
@@ -629,10 +648,11 @@ template <int D> struct Series {
     }
     const fs::path dat = x.tmp / "breaking.dat", gp = x.tmp / "breaking.gp";
     {
-      std::ofstream d(dat);
+      ProductFile d(dat);
       d << breaking_csv.str();
+      d.done();
     }
-    std::ofstream g(gp);
+    ProductFile g(gp);
     g << "set terminal pngcairo size 900,500 noenhanced\nset output '"
       << (x.stage / "breaking.png").string() << "'\nset grid\nset datafile separator ','\n"
       << "set xlabel 't [s]'\nset ylabel 'overturned area [" << unit_a << "]'\nset y2label "
@@ -640,7 +660,7 @@ template <int D> struct Series {
       << "'overturning water (breaking region)'\nplot '" << dat.string()
       << "' using 1:3 with linespoints lw 2 title 'area', '' using 1:4 axes x1y2 with "
          "linespoints lw 2 title 'volume'\n";
-    g.close();
+    g.done();
     x.plot(gp, {"breaking.png"});
     if (D != 3 || break_count.empty())
       return;
@@ -717,7 +737,7 @@ template <int D> struct Series {
       // Data for the PNG, kept beside the .vti for comparisons between runs
       // (cases/kcs/compare_slices.sh): y_p z_p u v w, one block per y line.
       const fs::path dat = x.out(std::string("slices/") + name + "_" + num + ".dat");
-      std::ofstream o(dat);
+      ProductFile o(dat);
       for (int j = 0; j < ny; ++j) {
         for (int k = 0; k < nz; ++k) {
           const std::size_t m = j + std::size_t(ny) * k;
@@ -731,6 +751,7 @@ template <int D> struct Series {
       slice_dat[q].push_back(dat.string());
       if (q == 0)
         slice_png_names.push_back(num + ":" + std::to_string(t));
+      o.done();
     }
   }
 
@@ -858,13 +879,14 @@ template <int D> struct Series {
   void finish() {
     const Frame &fr = x.frame;
     {
-      std::ofstream o(x.out("series_summary.csv"));
+      ProductFile o(x.out("series_summary.csv"));
       o.precision(9);
       // The folder the snapshots were read from: sph-post --compare finds a run's snapshots
       // and run_log.csv there when its products were made with --run elsewhere.
       o << "# snapshots: " << x.run_dir.string() << "\n"
         << "file,time,step,fluid,ghost,fluid_mass,max_speed,max_density_error,kinetic_energy\n"
         << summary.str();
+      o.done();
     }
     if (x.what.particles)
       write_pvd(x.out("particles.pvd"), pvd_particles);
@@ -881,7 +903,7 @@ template <int D> struct Series {
         finish_slices();
       if (x.what.hull_profile) {
         {
-          std::ofstream o(x.out("hull_wave_profile.csv"));
+          ProductFile o(x.out("hull_wave_profile.csv"));
           o.precision(8);
           o << csv_header(fr,
                           std::string("wave profile along the hull (+y side): ") +
@@ -893,15 +915,16 @@ template <int D> struct Series {
                                      "particle of the hull at the water level"))
             << "time,x_p,x_over_lpp,y_p,z_p,z_over_lpp\n"
             << hull_csv.str();
+          o.done();
         }
         const bool mean = finish_hull_mean();
         const fs::path dat = x.tmp / "hull.dat", gp = x.tmp / "hull.gp",
                        mdat = x.tmp / "hull_mean.dat";
-        std::ofstream d(dat);
+        ProductFile d(dat);
         for (auto &[xp, z] : last_hull)
           d << xp * nd(fr) << " " << z * nd(fr) << "\n";
-        d.close();
-        std::ofstream g(gp);
+        d.done();
+        ProductFile g(gp);
         g << "set terminal pngcairo size 1000,400 noenhanced\nset output '"
           << (x.stage / "hull_wave_profile.png").string() << "'\nset grid\n"
           << "set xlabel '" << axis_label(fr, "x") << " (from the FP)'\nset ylabel '"
@@ -911,7 +934,7 @@ template <int D> struct Series {
           g << ", '" << mdat.string() << "' using 1:2 with lines lw 2 title 'mean over t = ["
             << hull_t0 << ", " << hull_t1 << "] s'";
         g << "\n";
-        g.close();
+        g.done();
         x.plot(gp, {"hull_wave_profile.png"});
       }
     }
@@ -944,7 +967,7 @@ template <int D> struct Series {
           << e.crest_x * k << "; down through z = 0 at " << e.down_x * k << "; first trough "
           << e.trough_z * k << unit << " at " << e.trough_x * k;
     {
-      std::ofstream o(x.out("hull_wave_profile_mean.csv"));
+      ProductFile o(x.out("hull_wave_profile_mean.csv"));
       o.precision(8);
       std::ostringstream what;
       what << "mean wave profile along the hull over t in [" << hull_t0 << ", " << hull_t1
@@ -954,10 +977,12 @@ template <int D> struct Series {
       for (std::size_t i = 0; i < m.x.size(); ++i)
         o << m.x[i] << "," << m.x[i] * k << "," << m.y[i] << "," << m.y[i] * k << "," << counts[i]
           << "\n";
+      o.done();
     }
-    std::ofstream d(x.tmp / "hull_mean.dat");
+    ProductFile d(x.tmp / "hull_mean.dat");
     for (std::size_t i = 0; i < m.x.size(); ++i)
       d << m.x[i] * k << " " << m.y[i] * k << "\n";
+    d.done();
     std::ostringstream msg;
     msg << "hull profile: mean over t in [" << hull_t0 << ", " << hull_t1 << "] s ("
         << hull_snapshots << " snapshots): " << found.str();
@@ -1065,7 +1090,7 @@ template <int D> struct Series {
         in.push_back(t);
     if (in.empty() || gauges.empty())
       return;
-    std::ofstream o(x.out("gauges_mean.csv"));
+    ProductFile o(x.out("gauges_mean.csv"));
     o.precision(8);
     std::ostringstream what, line;
     what << "wave gauges over t in [" << gauge_t[in.front()] << ", " << gauge_t[in.back()]
@@ -1083,13 +1108,14 @@ template <int D> struct Series {
     }
     line << " m";
     x.say(line.str());
+    o.done();
   }
 
   void finish_gauges() {
     const Frame &fr = x.frame;
     choose_gauge_series();
     {
-      std::ofstream o(x.out("gauges.csv"));
+      ProductFile o(x.out("gauges.csv"));
       o.precision(8);
       o << csv_header(fr, "wave gauges, Eq. 7 (sph::wave_gauge: indicator 0.5, points dx/8 "
                           "apart): z_p of the free surface [m], NaN where dry; from " +
@@ -1107,6 +1133,7 @@ template <int D> struct Series {
           o << "," << z;
         o << "\n";
       }
+      o.done();
     }
     finish_gauge_means();
     // One PNG per group: z/Lpp against time (Figs 9, 10).
@@ -1115,16 +1142,17 @@ template <int D> struct Series {
       groups[gauges[k].group.empty() ? "gauges" : gauges[k].group].push_back(k);
     const fs::path dat = x.tmp / "gauges.dat";
     {
-      std::ofstream d(dat);
+      ProductFile d(dat);
       for (std::size_t t = 0; t < gauge_t.size(); ++t) {
         d << gauge_t[t];
         for (double z : gauge_rows[t])
           d << " " << z * nd(fr);
         d << "\n";
       }
+      d.done();
     }
     const fs::path gp = x.tmp / "gauges.gp";
-    std::ofstream g(gp);
+    ProductFile g(gp);
     g << "set terminal pngcairo size 900,500 noenhanced\nset grid\nset key outside right\n"
       << "set xlabel 't [s]'\nset ylabel '" << axis_label(fr, "wave height z") << "'\n";
     std::vector<fs::path> pngs;
@@ -1138,7 +1166,7 @@ template <int D> struct Series {
           << " with lines lw 2 title '" << gauges[ks[i]].name << "'";
       g << "\n";
     }
-    g.close();
+    g.done();
     x.plot(gp, pngs);
   }
 
@@ -1174,7 +1202,7 @@ template <int D> struct Series {
     {
       // At most about 300 points per axis in the plot (the .vti keeps every node).
       const int si = (map_n[0] + 299) / 300, sj = (map_n[1] + 299) / 300;
-      std::ofstream d(dat);
+      ProductFile d(dat);
       for (int i = 0; i < map_n[0]; i += si) {
         for (int j = 0; j < map_n[1]; j += sj) {
           const double v = mean.values[i + std::size_t(map_n[0]) * j];
@@ -1183,8 +1211,9 @@ template <int D> struct Series {
         }
         d << "\n";
       }
+      d.done();
     }
-    std::ofstream g(gp);
+    ProductFile g(gp);
     // Contour lines to a table first, then the map as an image under them (much faster than
     // pm3d on a fine map).
     g << "set contour base\nset cntrparam levels 12\nunset surface\nset table '"
@@ -1199,7 +1228,7 @@ template <int D> struct Series {
       << "height, t in [" << map_t0 << ", " << map_t1 << "] s'\n"
       << "plot '" << dat.string() << "' using 1:2:3 with image notitle, '"
       << (x.tmp / "map_contours.dat").string() << "' using 1:2 with lines lc rgb 'black' notitle\n";
-    g.close();
+    g.done();
     x.plot(gp, {"mean_wave_height.png"});
   }
 
@@ -1208,7 +1237,7 @@ template <int D> struct Series {
     for (std::size_t q = 0; q < pvd_slices.size(); ++q) {
       write_pvd(x.out("slice_" + std::to_string(q) + ".pvd"), pvd_slices[q]);
       const fs::path gp = x.tmp / ("slice_" + std::to_string(q) + ".gp");
-      std::ofstream g(gp);
+      ProductFile g(gp);
       g << "set terminal pngcairo size 1500,450 noenhanced\nset size ratio -1\n"
         << "set autoscale xfix\nset autoscale yfix\n"
         << "set palette rgb 33,13,10\nset xlabel '" << axis_label(fr, "y") << "'\nset ylabel '"
@@ -1229,7 +1258,7 @@ template <int D> struct Series {
             << "' using 1:2:" << 3 + c << " with image notitle\n";
         g << "unset multiplot\n";
       }
-      g.close();
+      g.done();
       x.plot(gp, pngs);
     }
   }
@@ -1379,7 +1408,7 @@ static void forces_product(Ctx &x, const fs::path &monitors) {
       in.push_back(r);
   const std::string unit = x.c.dimension == 3 ? "N" : "N/m";
   if (!in.empty()) {
-    std::ofstream o(x.out("forces_mean.csv"));
+    ProductFile o(x.out("forces_mean.csv"));
     o.precision(8);
     std::ostringstream what, line;
     what << "force of the fluid on each solid [" << unit << "] (sph-run's " << monitors.string()
@@ -1396,20 +1425,22 @@ static void forces_product(Ctx &x, const fs::path &monitors) {
     }
     line << " " << unit;
     x.say(line.str());
+    o.done();
   } else {
     x.say("forces: no row of " + monitors.string() + " in the window, no means");
   }
   const fs::path dat = x.tmp / "forces.dat", gp = x.tmp / "forces.gp";
   {
-    std::ofstream d(dat);
+    ProductFile d(dat);
     for (std::size_t r = 0; r < col[0].size(); ++r) {
       for (std::size_t k = 0; k < names.size(); ++k)
         d << (k ? " " : "") << col[k][r];
       d << "\n";
     }
+    d.done();
   }
   // One panel per column, so that the resistance (x) is not flattened by the lift (z).
-  std::ofstream g(gp);
+  ProductFile g(gp);
   const std::size_t panels = names.size() - 1;
   g << "set terminal pngcairo size 900," << 60 + 220 * panels << " noenhanced\nset output '"
     << (x.stage / "forces.png").string() << "'\nset grid\nset multiplot layout " << panels
@@ -1419,7 +1450,7 @@ static void forces_product(Ctx &x, const fs::path &monitors) {
       << " [" << unit << "]'\nplot '" << dat.string() << "' using 1:" << k + 1
       << " with lines lw 2 notitle\n";
   g << "unset multiplot\n";
-  g.close();
+  g.done();
   x.plot(gp, {"forces.png"});
 }
 

@@ -5,11 +5,13 @@
 // to round-off. Every VTK file is read back with VTK's readers (post::read_vtk).
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <fstream>
 #include <numbers>
@@ -744,8 +746,29 @@ TEST_F(PostTest, BadInputIsNamedAndNothingIsOverwritten) {
   std::ofstream(f1, std::ios::binary | std::ios::trunc) << "not HDF5 at all\n";
   expect_throw_mentioning([&] { run(ok, "gauges"); }, f1.string());
   unchanged();
-  // Restored, the same run succeeds and replaces the file.
   std::ofstream(f1, std::ios::binary | std::ios::trunc) << bytes;
+  // A full disk: every product file cut short (a file size limit of 64 bytes, the signal it
+  // raises ignored). The run fails naming a file of the staging folder; nothing is replaced.
+  {
+    rlimit was{};
+    ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &was), 0);
+    rlimit small = was;
+    small.rlim_cur = 64;
+    auto *const old_handler = std::signal(SIGXFSZ, SIG_IGN);
+    ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+    std::string error;
+    try {
+      run(ok, "gauges");
+    } catch (const post::PostError &e) {
+      error = e.what();
+    }
+    ::setrlimit(RLIMIT_FSIZE, &was);
+    std::signal(SIGXFSZ, old_handler);
+    EXPECT_NE(error.find("cannot write"), std::string::npos) << error;
+    EXPECT_NE(error.find(".staging"), std::string::npos) << error;
+    unchanged();
+  }
+  // Restored, the same run succeeds and replaces the file.
   run(ok, "gauges");
   EXPECT_EQ(csv(dir_ / "post/gauges.csv").size(), 3u);
   expect_throw_mentioning([] { post::parse_products("gauges,slicez"); }, "slicez");
