@@ -184,7 +184,7 @@ public:
     if (!solids.empty())
       s.refresh_pressure();
     for (auto &b : solids) {
-      // With Eq. 6 as the fluid felt it (free-surface flags: the step's last stage).
+      // With Eq. 6 as the next step's first stage applies it (refresh_pressure above).
       const BodyForce<D> f = body_force<D>(ps, s.grid(), s.kernel(), s.physics(), b.first);
       for (int d = 0; d < D; ++d)
         out_ << "," << f.total[d];

@@ -53,12 +53,15 @@ Solver<D>::Solver(const Case &c, ParticleStore<D> particles, double t, std::int6
       if (body_no_slip_[ps_.body[i]])
         feat_.no_slip = true;
     }
-  feat_.free_surface = feat_.ghosts && c.negative_pressure_treatment;
+  // Eq. 6 acts between fluid and ghost particles. Where the walls carry no tension it clips
+  // every such pair; with tension only the free-surface particles' pairs, so only then are the
+  // free-surface flags (detection, Marrone et al. 2010) computed.
+  phy_.negative_pressure_treatment = feat_.ghosts && c.negative_pressure_treatment;
+  phy_.wall_tension = c.wall_tension;
+  feat_.free_surface = phy_.negative_pressure_treatment && c.wall_tension;
   feat_.density_diffusion = c.delta > 0;
   feat_.gradient_every_stage = c.density_gradient == DensityGradientUpdate::every_stage;
   feat_.laminar_viscosity = c.kinematic_viscosity > 0;
-  phy_.negative_pressure_treatment = feat_.free_surface;
-  phy_.wall_tension = c.wall_tension;
   phy_.no_slip = feat_.no_slip;
 
   WorkLayout layout;
@@ -328,6 +331,12 @@ template <int D> void Solver<D>::refresh_pressure() {
   equation_of_state(ps_, phy_);
   if (feat_.ghosts)
     ghost_pressure(ps_, grid_, kernel_, phy_);
+  // The free-surface flags belong to the particles' order at the step's first stage, which
+  // refresh() and the open boundary have changed since: detected again for the current one.
+  if (feat_.free_surface) {
+    density_gradient(ps_, grid_, kernel_);
+    free_surface(ps_, grid_, kernel_);
+  }
 }
 
 // The right-hand side, in the paper's order.

@@ -503,6 +503,10 @@ TEST(BodyForce, Eq6ClipsTheWallsTensionAsTheMomentumEquationDoes) {
   EXPECT_GT(pulled[1], 1.0); // the water pulls the floor up
   EXPECT_EQ(clipped[0], 0.0);
   EXPECT_EQ(clipped[1], 0.0);
+  // Eq. 6 off, the walls' tension setting is moot: nothing is clipped.
+  sph::Physics off = no_tension;
+  off.negative_pressure_treatment = false;
+  EXPECT_EQ(force(off), pulled);
   for (auto &p : ps.p)
     p = 500.0f; // compression everywhere
   const auto pushed = force(tension), pushed_clipped = force(no_tension);
@@ -541,6 +545,43 @@ TEST(FreeSurface, SolverUsesDetection) {
   Solver<2> plain = make_solver(c2);
   EXPECT_FALSE(plain.features().free_surface);
   EXPECT_TRUE(plain.particles().surface.empty());
+  EXPECT_FALSE(plain.physics().negative_pressure_treatment);
+  // Nor where the walls carry no tension: Eq. 6 then clips every fluid-ghost pair, no flag read.
+  s.numerics_extra = "wall_tension = false\n";
+  Solver<2> no_tension = make_solver(make_case(s));
+  EXPECT_TRUE(no_tension.physics().negative_pressure_treatment);
+  EXPECT_FALSE(no_tension.features().free_surface);
+  no_tension.advance(1e9);
+  EXPECT_TRUE(no_tension.particles().surface.empty());
+}
+
+// The logged force on a solid reads the free-surface flags after sph-run's refresh() has sorted
+// the particles again: refresh_pressure() detects them for that order, the flags a detection of
+// the same state gives.
+TEST(FreeSurface, FlagsFollowTheParticlesToTheLoggedForce) {
+  const OneThread one_thread;
+  const sph::Case c = make_case(dam_scene());
+  Solver<2> solver = make_solver(c);
+  ASSERT_TRUE(solver.features().free_surface);
+  run_steps(solver, 60);
+  const std::vector<std::uint8_t> before(solver.particles().surface.begin(),
+                                         solver.particles().surface.end());
+  std::vector<std::uint32_t> id_before(solver.particles().id.begin(), solver.particles().id.end());
+  solver.refresh();
+  // The collapse moves particles between cells within a step: the order has changed.
+  EXPECT_NE(id_before,
+            std::vector<std::uint32_t>(solver.particles().id.begin(), solver.particles().id.end()));
+  solver.refresh_pressure();
+  ParticleStore<2> fresh = solver.particles();
+  sph::density_gradient(fresh, solver.grid(), solver.kernel());
+  sph::free_surface(fresh, solver.grid(), solver.kernel());
+  std::size_t flagged = 0;
+  for (std::size_t i = 0; i < fresh.size(); ++i)
+    flagged += fresh.surface[i];
+  EXPECT_GT(flagged, 20u);
+  EXPECT_EQ(solver.particles().surface, fresh.surface);
+  // The flags of the step's first stage, left in place, belong to other particles now.
+  EXPECT_NE(before, fresh.surface);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -35,21 +35,22 @@ struct Physics {
   double nu = 0;                            // laminar kinematic viscosity [m^2/s] (0: off)
   double p_background = 0;                  // background pressure p_b of the EOS [Pa]
   std::array<double, 3> g{};                // gravity, first D components used
-  bool negative_pressure_treatment = false; // Eq. 6 (needs free_surface)
+  bool negative_pressure_treatment = false; // Eq. 6 (with wall_tension: needs free_surface)
   bool wall_tension = true;                 // false: Eq. 6's clipping for every fluid-ghost pair
   bool no_slip = false; // some solid is no-slip: ghost velocities are extrapolated
 };
 
 /// Which fluid particles Eq. 6 clips against ghost particles (their pressure sum, when < 0):
-/// every one when walls carry no tension, else the free-surface particles (the store's surface
-/// flags, present when Eq. 6 is on). Decided once per pass; the momentum equation and the logged
-/// solid force (body_force) both use it.
+/// none when Eq. 6 is off; every one when walls carry no tension; else the free-surface
+/// particles (the store's surface flags, present only then). Decided once per pass; the momentum
+/// equation and the logged solid force (body_force) both use it.
 struct Eq6Rule {
   bool every = false, by_flag = false;
   const std::uint8_t *flags = nullptr;
   template <int D>
   Eq6Rule(const Physics &phy, const ParticleStore<D> &ps)
-      : every(!phy.wall_tension), by_flag(phy.negative_pressure_treatment && !ps.surface.empty()),
+      : every(phy.negative_pressure_treatment && !phy.wall_tension),
+        by_flag(phy.negative_pressure_treatment && phy.wall_tension && !ps.surface.empty()),
         flags(ps.surface.data()) {}
   bool clips(std::size_t i) const { return every || (by_flag && flags[i]); }
 };

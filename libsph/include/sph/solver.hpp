@@ -31,7 +31,7 @@ public:
 struct SceneFeatures {
   bool ghosts = false;       // solids present: ghost_pressure pass
   bool no_slip = false;      // a no-slip solid: ghost velocity extrapolation
-  bool free_surface = false; // detection for Eq. 6 (needs ghosts and the treatment on)
+  bool free_surface = false; // detection for Eq. 6 (ghosts, the treatment on, wall tension)
   bool density_diffusion = false;
   bool gradient_every_stage = true; // Eq. 4's <grad rho>^L at every stage, not only the first
   bool laminar_viscosity = false;
@@ -120,9 +120,10 @@ public:
   /// Brings the cell grid and the work fields up to date with the current positions (done at the
   /// start of every step; call before probing the state from outside).
   void refresh();
-  /// After refresh(): the pressure of the current densities (EOS) and the ghosts' Shepard pressure
-  /// and no-slip velocity for the current positions, as the next step's first stage will have
-  /// them (for body forces and probes; the time stepping does not depend on it).
+  /// After refresh(): the pressure of the current densities (EOS), the ghosts' Shepard pressure
+  /// and no-slip velocity for the current positions and, where Eq. 6 reads them, the free-surface
+  /// flags, as the next step's first stage will have them (for body forces and probes; the time
+  /// stepping does not depend on it).
   void refresh_pressure();
 
 private:
