@@ -12,6 +12,7 @@
 #include <bit>
 #include <cmath>
 #include <cstring>
+#include <stdexcept>
 #if defined(__AVX512F__)
 #include <immintrin.h>
 #endif
@@ -236,7 +237,9 @@ template <int D> struct CandidatePack {
       auto put16 = [&](std::vector<Real> &dst, __m512 v) {
         _mm512_storeu_ps(dst.data() + n, _mm512_maskz_compress_ps(keep, v));
       };
-      auto load = [&](const Real *a) { return _mm512_maskz_loadu_ps(valid, a + j); };
+      // The fields of the kept lanes only: a ghost's p, rho and velocity may be written by
+      // another thread meanwhile (ghost_pressure), and its lanes are dropped anyway.
+      auto load = [&](const Real *a) { return _mm512_maskz_loadu_ps(keep, a + j); };
       for (int d = 0; d < D; ++d) {
         put16(x[d], xs[d]);
         const __m512 sd = d == 1 ? vsign : _mm512_set1_ps(1);
@@ -245,7 +248,7 @@ template <int D> struct CandidatePack {
         if constexpr ((Fields & pk_grad) != 0)
           put16(g[d], _mm512_mul_ps(sd, load(src.G[d])));
       }
-      const __m512 rj = _mm512_mask_loadu_ps(_mm512_set1_ps(1), valid, src.rho + j);
+      const __m512 rj = _mm512_mask_loadu_ps(_mm512_set1_ps(1), keep, src.rho + j);
       put16(rho, rj);
       put16(vol, _mm512_div_ps(load(src.mass), rj));
       if constexpr ((Fields & pk_p) != 0)
@@ -526,16 +529,18 @@ template <int D> void pair_weights(ParticleStore<D> &ps, const std::vector<bool>
 
 // Adami et al. (2012): p_g = (sum_f p_f W_gf + g . sum_f rho_f (r_g - r_f) W_gf) / sum_f W_gf,
 // rho_g from the EOS, and for no-slip solids the velocity 2 u_w - u~_g (u_w = 0, fixed ghosts).
-template <int D>
-void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
-                    const Physics &phy) {
+namespace {
+/// ghost_pressure for free-slip solids only (NoSlip false: no velocity packed or summed) or with
+/// some no-slip solid.
+template <int D, bool NoSlip>
+void ghost_pressure_pass(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                         const Physics &phy) {
   const Sources<D> src(ps, grid);
   Real *p = ps.p.data();
   const Real gx = Real(phy.g[0]), gy = Real(phy.g[1]), gz = Real(D == 3 ? phy.g[2] : 0.0);
   const Real rho0 = Real(phy.rho0), inv_c2 = Real(1.0 / (phy.c0 * phy.c0));
   const Real pb = Real(phy.p_background);
   const Real s2 = kernel.support2, a = kernel.a;
-  const bool no_slip = phy.no_slip;
   const Real *vw = ps.visc_weight.data();
 
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr, std::size_t cell) {
@@ -545,7 +550,7 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     auto set_ghost = [&](std::uint32_t i, Real pg, Real ux, Real uy, Real uz) {
       p[i] = pg;
       ps.rho[i] = rho0 + (pg - pb) * inv_c2;
-      if (no_slip && vw[i] > Real(0)) {
+      if (NoSlip && vw[i] > Real(0)) {
         ps.vel[0][i] = ux;
         ps.vel[1][i] = uy;
         if constexpr (D == 3)
@@ -564,8 +569,8 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
     }
     // Only fluid-like particles enter the Shepard sums: the pack holds only them.
     thread_local CandidatePack<D> pack;
-    const std::ptrdiff_t np =
-        pack.template fill<pk_vel | pk_p>(src, rows, nr, lo, hi, s2, ps.kind.data());
+    constexpr unsigned fields = NoSlip ? pk_vel | pk_p : pk_p;
+    const std::ptrdiff_t np = pack.template fill<fields>(src, rows, nr, lo, hi, s2, ps.kind.data());
     // The kernel and loop constants as locals, so that the vectoriser sees them as invariant.
     const WendlandC2<D> k = kernel;
     const Real *__restrict pj = pack.p.data(), *__restrict rhoj = pack.rho.data();
@@ -594,10 +599,12 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
         sry += rw * ry;
         if constexpr (D == 3)
           srz += rw * rz;
-        sux += u0[j] * w;
-        suy += u1[j] * w;
-        if constexpr (D == 3)
-          suz += u2[j] * w;
+        if constexpr (NoSlip) {
+          sux += u0[j] * w;
+          suy += u1[j] * w;
+          if constexpr (D == 3)
+            suz += u2[j] * w;
+        }
       }
       if (sw > Real(1e-6) * a) {
         const Real inv = Real(1) / sw;
@@ -608,6 +615,16 @@ void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const Wendlan
       }
     }
   });
+}
+} // namespace
+
+template <int D>
+void ghost_pressure(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
+                    const Physics &phy) {
+  if (phy.no_slip)
+    ghost_pressure_pass<D, true>(ps, grid, kernel, phy);
+  else
+    ghost_pressure_pass<D, false>(ps, grid, kernel, phy);
 }
 
 namespace {
@@ -823,6 +840,9 @@ std::array<Real, D> surface_normal(const ParticleStore<D> &ps, const CellGrid<D>
 // Ghost particles count in lambda and the normal but do not occupy the scan region.
 template <int D>
 void free_surface(ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel) {
+  if (ps.surface.size() != ps.size())
+    throw std::logic_error("free_surface: the particle store has no surface field (its layout "
+                           "leaves it out where Eq. 6 reads no flag)");
   const Real h = kernel.h, h2 = h * h, near2 = Real(2) * h2, s2 = kernel.support2;
   const Real cos45 = Real(std::numbers::sqrt2 / 2);
   for_each_cell(grid, [&](IndexRange cr, const IndexRange *rows, int nr) {

@@ -176,9 +176,18 @@ bool deflate_available() {
   return (info & H5Z_FILTER_CONFIG_ENCODE_ENABLED) != 0;
 }
 
+/// Creation properties of an object (`cls`: H5P_DATASET_CREATE, H5P_GROUP_CREATE,
+/// H5P_FILE_CREATE) that keep no time stamps in its header: the same state writes the same
+/// bytes, so that two snapshots compare with cmp.
+Hid untimed(const Ctx &c, hid_t cls) {
+  Hid pl = c.check(H5Pcreate(cls), H5Pclose, "cannot create property list");
+  c.check(H5Pset_obj_track_times(pl, false), "cannot switch off time stamps");
+  return pl;
+}
+
 /// Dataset creation properties for an n x cols per-particle dataset.
 Hid particle_dcpl(const Ctx &c, hsize_t n, hsize_t cols, bool compress) {
-  Hid dcpl = c.check(H5Pcreate(H5P_DATASET_CREATE), H5Pclose, "cannot create property list");
+  Hid dcpl = untimed(c, H5P_DATASET_CREATE);
   if (n == 0)
     return dcpl; // a chunk may not exceed a fixed extent of 0: contiguous, empty
   const std::array<hsize_t, 2> chunk{std::min(n, chunk_rows), cols};
@@ -237,7 +246,8 @@ void write_string_dataset(const Ctx &c, hid_t loc, const char *name, const std::
   Hid t = string_type(c, s.size());
   const std::string buf = s.empty() ? std::string(1, '\0') : s;
   Hid space = c.check(H5Screate(H5S_SCALAR), H5Sclose, "cannot create dataspace");
-  Hid ds = c.check(H5Dcreate2(loc, name, t, space, H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Dclose,
+  Hid dcpl = untimed(c, H5P_DATASET_CREATE);
+  Hid ds = c.check(H5Dcreate2(loc, name, t, space, H5P_DEFAULT, dcpl, H5P_DEFAULT), H5Dclose,
                    std::string("cannot create dataset '") + name + "'");
   c.check(H5Dwrite(ds, t, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf.data()),
           std::string("cannot write dataset '") + name + "'");
@@ -299,7 +309,8 @@ Hid create_file(const Ctx &c, const fs::path &tmp) {
   Hid fapl = c.check(H5Pcreate(H5P_FILE_ACCESS), H5Pclose, "cannot create property list");
   c.check(H5Pset_libver_bounds(fapl, H5F_LIBVER_V18, H5F_LIBVER_LATEST),
           "cannot set the file format version");
-  return c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl), H5Fclose,
+  Hid fcpl = untimed(c, H5P_FILE_CREATE); // the root group's header
+  return c.check(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl, fapl), H5Fclose,
                  "cannot create temporary file '" + tmp.string() + "'");
 }
 
@@ -342,7 +353,8 @@ void write_snapshot_file(const Ctx &c, const fs::path &tmp, const ParticleStore<
     }
     write_string_dataset(c, f, "case", meta.case_text);
 
-    Hid g = c.check(H5Gcreate2(f, "particles", H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose,
+    Hid gcpl = untimed(c, H5P_GROUP_CREATE);
+    Hid g = c.check(H5Gcreate2(f, "particles", H5P_DEFAULT, gcpl, H5P_DEFAULT), H5Gclose,
                     "cannot create group '/particles'");
     std::vector<Real> rows(n * D);
     auto interleave = [&](const std::array<std::vector<Real>, D> &a) {

@@ -289,6 +289,10 @@ void BM_Pass(benchmark::State &state, Pass pass) {
     const std::size_t ghosts = s.fill.ghost;
     state.counters["idle_ghosts"] = double(count_idle_ghosts(solver)) / double(ghosts);
   }
+  // A case whose walls carry no tension runs no detection and has no flags: the pass alone
+  // gets the field here, for its cost in a case that needs it.
+  if (pass == Pass::free_surface)
+    ps.surface.resize(ps.size());
   for (auto _ : state) {
     switch (pass) {
     case Pass::refresh: solver.refresh(); break;

@@ -171,6 +171,18 @@ TEST_F(SnapshotTest, RoundTripEmpty) {
   round_trip<3>(dir_ / "empty.h5", 0);
 }
 
+// The same state writes the same bytes, a second apart too (HDF5 keeps no time stamps in the
+// object headers): snapshots of two runs compare with cmp.
+TEST_F(SnapshotTest, SameStateSameBytes) {
+  const auto ps = random_store<3>(3000, 7);
+  sph::write_snapshot(dir_ / "a.h5", ps, some_meta());
+  ::sleep(1);
+  sph::write_snapshot(dir_ / "b.h5", ps, some_meta());
+  const std::string a = slurp(dir_ / "a.h5"), b = slurp(dir_ / "b.h5");
+  EXPECT_GT(a.size(), 3000u * 3 * sizeof(Real));
+  EXPECT_TRUE(a == b) << "the files differ";
+}
+
 TEST_F(SnapshotTest, OverwriteLeavesNoTmp) {
   const fs::path file = dir_ / "snap.h5";
   sph::write_snapshot(file, random_store<2>(100, 1), some_meta());
