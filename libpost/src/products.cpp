@@ -239,7 +239,12 @@ template <int D> struct Series {
   int break_snapshots = 0;
   double break_t0 = 0, break_t1 = 0, break_area_sum = 0, break_volume_sum = 0;
 
-  explicit Series(Ctx &ctx) : x(ctx) {}
+  explicit Series(Ctx &ctx) : x(ctx) {
+    // The rows of the per-snapshot CSVs are formatted here, as they come.
+    summary.precision(9);
+    hull_csv.precision(8);
+    breaking_csv.precision(8);
+  }
 
   // Domain of positions (tank coordinates): the tank if the case has one, else the particles.
   void check_domain(const SnapshotField<D> &f) {
