@@ -128,6 +128,8 @@ struct Ctx {
   // wave profile is then read at a fixed distance from the hull's surface.
   std::optional<sph::SolidDistance> hull_distance;
   fs::path run_dir; // the snapshot folder read, absolute (series_summary.csv names it)
+  // Files of an earlier run that a product made now has no data for: removed with the move.
+  std::vector<fs::path> stale;
 
   fs::path out(const fs::path &rel) {
     fs::create_directories((stage / rel).parent_path());
@@ -667,8 +669,13 @@ template <int D> struct Series {
          "linespoints lw 2 title 'volume'\n";
     g.done();
     x.plot(gp, {"breaking.png"});
-    if (D != 3 || break_count.empty())
+    if (D != 3)
       return;
+    if (break_count.empty()) {
+      x.stale.push_back("breaking_map.vti");
+      x.say("breaking: no overturning water in the window: no breaking_map.vti");
+      return;
+    }
     // The share of the window's snapshots in which each column overturns, as an image in the
     // product frame (x_p along its first axis).
     long i0 = LONG_MAX, i1 = LONG_MIN, j0 = LONG_MAX, j1 = LONG_MIN;
@@ -1484,7 +1491,7 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     throw PostError(c.file.string() +
                     ": mean_map, slices and hull_profile are made for 3D scenes only");
 
-  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false, {}, {}};
+  Ctx x{c, p, what, {}, {}, {}, log, {}, {}, false, {}, {}, {}};
   x.run_dir = fs::weakly_canonical(fs::absolute(run_dir));
   // kcs-prep writes the hull's signed distance beside the snapshots, or one folder up from
   // the post folder when the snapshots lie elsewhere (sph-post --run).
@@ -1524,6 +1531,8 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     fs::create_directories((post_dir / rel).parent_path());
     fs::rename(x.stage / rel, post_dir / rel);
   }
+  for (const fs::path &rel : x.stale)
+    fs::remove(post_dir / rel);
   rep.files = x.files;
   for (auto &[k, v] : x.timer.s)
     rep.seconds.emplace_back(k, v);

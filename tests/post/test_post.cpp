@@ -823,6 +823,13 @@ TEST_F(PostTest, BreakingFindsWaterStandingOverAir) {
       // The map: the share of the window's two snapshots in which each column overturns.
       const post::VtkContent m = post::read_vtk(dir_ / "post/breaking_map.vti");
       EXPECT_NE(m.strings.at("frame").find("x_p"), std::string::npos);
+      // Run again over a window in which nothing overturns (the resting block alone): the map
+      // of the earlier window is not left beside the new breaking.csv.
+      const auto rep = run(make_case(D, "breaking = true\nmean_map_start = 0.75\n"), "breaking");
+      EXPECT_FALSE(fs::exists(dir_ / "post/breaking_map.vti"));
+      EXPECT_EQ(csv(dir_ / "post" / "breaking.csv").size(), 4u);
+      for (const auto &f : rep.files)
+        EXPECT_NE(f, fs::path("breaking_map.vti"));
     }
   }
 }
