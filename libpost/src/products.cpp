@@ -1481,11 +1481,30 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     throw PostError(c.file.string() + ": slices asked for, but post.slice_x is empty");
   // Every file is checked before anything is written: a missing, truncated or foreign file
   // stops the run here, naming it.
+  // So does a series of more than one lattice (snapshots of two runs in one folder) or one
+  // written for another case's lattice: every product assumes the case's dx and h throughout.
+  std::optional<sph::SnapshotMeta> first;
+  auto fmt = [](double v) {
+    std::ostringstream o;
+    o.precision(9);
+    o << v;
+    return o.str();
+  };
   for (const auto &f : files) {
     const sph::SnapshotMeta m = sph::read_snapshot_meta(f);
     if (m.dimension != c.dimension)
       throw PostError(f.string() + ": a " + std::to_string(m.dimension) + "D snapshot, but " +
                       c.file.string() + " is a " + std::to_string(c.dimension) + "D case");
+    if (!first) {
+      first = m;
+      if (std::abs(m.dx - c.dx) > 1e-9 * c.dx)
+        throw PostError(f.string() + ": written with dx = " + fmt(m.dx) + " m, but " +
+                        c.file.string() + " has dx = " + fmt(c.dx) + " m (another case's run?)");
+    } else if (m.dx != first->dx || m.h != first->h) {
+      throw PostError(f.string() + ": dx = " + fmt(m.dx) + " m, h = " + fmt(m.h) + " m, but " +
+                      files.front().string() + " has dx = " + fmt(first->dx) +
+                      " m, h = " + fmt(first->h) + " m: snapshots of one run only in a folder");
+    }
   }
   if (c.dimension == 2 && (what.mean_map || what.slices || what.hull_profile))
     throw PostError(c.file.string() +

@@ -771,6 +771,22 @@ TEST_F(PostTest, BadInputIsNamedAndNothingIsOverwritten) {
   // Restored, the same run succeeds and replaces the file.
   run(ok, "gauges");
   EXPECT_EQ(csv(dir_ / "post/gauges.csv").size(), 3u);
+  // A case of another lattice, then a snapshot of another run (twice the dx) in the folder.
+  sph::Case coarser = ok;
+  coarser.dx = 2 * dx;
+  expect_throw_mentioning([&] { run(coarser, "gauges"); }, "snap_000000.h5: written with dx");
+  {
+    sph::SnapshotMeta meta;
+    meta.time = 2;
+    meta.dx = 2 * dx;
+    meta.h = 4 * dx;
+    meta.c0 = 20;
+    meta.rho0 = 1000;
+    meta.case_name = "wavy";
+    sph::write_snapshot(dir_ / "run/snap_000002.h5", wavy<3>(1.0), meta);
+  }
+  expect_throw_mentioning([&] { run(ok, "gauges"); }, "snap_000002.h5: dx = ");
+  EXPECT_EQ(csv(dir_ / "post/gauges.csv").size(), 3u);
   expect_throw_mentioning([] { post::parse_products("gauges,slicez"); }, "slicez");
 }
 
