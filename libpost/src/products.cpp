@@ -1424,8 +1424,9 @@ static void forces_product(Ctx &x, const fs::path &monitors) {
     o.precision(8);
     std::ostringstream what, line;
     what << "force of the fluid on each solid [" << unit << "] (sph-run's " << monitors.string()
-         << ", the total of pressure and viscous terms) over t in [" << col[0][in.front()] << ", "
-         << col[0][in.back()] << "] s (" << in.size() << " rows)";
+         << ", the total of pressure and viscous terms; components along the tank's axes, not the "
+            "frame's) over t in ["
+         << col[0][in.front()] << ", " << col[0][in.back()] << "] s (" << in.size() << " rows)";
     o << csv_header(x.frame, what.str()) << "column,mean,std,min,max,samples\n";
     line.precision(4);
     line << "forces: mean over t in [" << col[0][in.front()] << ", " << col[0][in.back()] << "] s:";
