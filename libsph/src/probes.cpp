@@ -64,11 +64,12 @@ public:
     x_[D - 1] = Real(z);
     f = g = 0;
     gather(x_);
-    if (mirror_) {
-      std::array<Real, D> xm = x_;
-      xm[1] = Real(2.0 * grid_.symmetry_plane() - double(x_[1]));
-      gather(xm);
-    }
+    if constexpr (D == 3)
+      if (mirror_) {
+        std::array<Real, D> xm = x_;
+        xm[1] = Real(2.0 * grid_.symmetry_plane() - double(x_[1]));
+        gather(xm);
+      }
   }
   double f = 0, g = 0;
 
