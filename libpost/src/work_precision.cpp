@@ -42,17 +42,23 @@ std::string fmt(double v) {
 
 /// The sum of (run - ref)^2 at the reference's abscissae where the run has a value, and their
 /// count.
-std::pair<double, int> squared_difference(const Curve &run, const Curve &ref) {
-  double sq = 0;
+/// Over the reference's points that `run` covers: the sum of the squared differences, the
+/// reference's own sum of squares (the norm a relative error divides by) and their count.
+struct SquaredDifference {
+  double sq = 0, ref_sq = 0;
   int n = 0;
+};
+SquaredDifference squared_difference(const Curve &run, const Curve &ref) {
+  SquaredDifference d;
   for (std::size_t k = 0; k < ref.x.size(); ++k) {
     const double z = run.at(ref.x[k]);
     if (!std::isfinite(z))
       continue;
-    sq += (z - ref.y[k]) * (z - ref.y[k]);
-    ++n;
+    d.sq += (z - ref.y[k]) * (z - ref.y[k]);
+    d.ref_sq += ref.y[k] * ref.y[k];
+    ++d.n;
   }
-  return {sq, n};
+  return d;
 }
 
 } // namespace
@@ -340,14 +346,11 @@ std::vector<WorkPrecisionRow> kcs_work_precision(const std::vector<fs::path> &ru
     return s / double(v.size());
   };
   const double ref_wg1 = mean(ref.wg1.y);
-  double ref_norm = 0;
-  for (double z : ref.profile.y)
-    ref_norm += z * z;
 
   std::vector<WorkPrecisionRow> rows;
   for (const Run &r : rs) {
-    const auto [sq, n] = squared_difference(r.profile, ref.profile);
-    const auto [wsq, wn] = squared_difference(r.wg1, ref.wg1);
+    const auto [sq, ref_norm, n] = squared_difference(r.profile, ref.profile);
+    const auto [wsq, wref, wn] = squared_difference(r.wg1, ref.wg1);
     const double wg1 = mean(r.wg1.y);
     // The highest point of the mean profile and where it is (the bow crest).
     const auto top = std::max_element(r.profile.y.begin(), r.profile.y.end());

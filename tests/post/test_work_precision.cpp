@@ -111,6 +111,30 @@ TEST_F(WorkPrecision, AgainstTheFinestRun) {
               1e-12);
   EXPECT_NEAR(error("kcs_coarse", "wg1_mean_rel"), 0.1, 1e-12);
   EXPECT_NEAR(error("kcs_coarse", "wg1_rms_rel"), 0.1, 1e-12);
+  {
+    // A run whose profile covers the forward half only (x/Lpp <= 0.5): its relative error
+    // divides by the reference's norm over the same 51 points, not over all 101.
+    const fs::path half = make_run("kcs_half", 0.03, 0.02, 0.002, 0.072, 50);
+    std::ofstream p(half / "post" / "hull_wave_profile.csv", std::ios::trunc);
+    p << "# wave profile\n# frame\ntime,x_p,x_over_lpp,y_p,z_p,z_over_lpp\n";
+    for (double t : {1.5, 2.0})
+      for (int k = 0; k <= 25; ++k) {
+        const double x = k * 0.02, z = 0.01 + 0.02 * x + 0.002;
+        p << t << "," << 6 * x << "," << x << ",0.1," << 6 * z << "," << z << "\n";
+      }
+    p.close();
+    double norm_half = 0;
+    for (int k = 0; k <= 50; ++k)
+      norm_half += std::pow(0.01 + 0.02 * k * 0.01, 2);
+    bool found = false;
+    for (const auto &r : post::kcs_work_precision({coarse, fine, half}, 6.0, 1.0, 0.0))
+      if (r.variant == "kcs_half" && r.error_name == "hull_profile_rel_l2") {
+        found = true;
+        EXPECT_NEAR(r.error, std::sqrt(51 * 0.002 * 0.002 / norm_half), 1e-12);
+        EXPECT_NE(r.figures.find("profile_points=51;"), std::string::npos) << r.figures;
+      }
+    EXPECT_TRUE(found);
+  }
 
   // The CSV has the verification scenes' header and one line per row.
   const fs::path csv = dir_ / "out" / "work_precision.csv";

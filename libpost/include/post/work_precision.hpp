@@ -99,8 +99,9 @@ std::vector<std::filesystem::path> split_folder_list(const std::string &list);
 /// else in DIR) with the one of smallest dx, over t0 <= t <= t1. t1 <= 0: to the common end,
 /// the earliest of the runs' last samples of WG1 and the profile, so that every run is compared
 /// over the same window (a run gone on further is cut there and charged to it). Errors, per run:
-///   hull_profile_rms: RMS over the reference's profile points of the difference in z/Lpp;
-///   hull_profile_rel_l2: the same difference's L2 norm over the reference's;
+///   hull_profile_rms: RMS over the reference's profile points of the difference in z/Lpp
+///     (the points the run's profile covers);
+///   hull_profile_rel_l2: the same difference's L2 norm over the reference's on those points;
 ///   wg1_mean_rel: |mean WG1 - the reference's| / |the reference's mean| over the window;
 ///   wg1_rms_rel: RMS of the WG1 series' difference at the reference's times, over |its mean|.
 /// Throws std::runtime_error naming the file for a missing or unreadable product.
