@@ -1,8 +1,10 @@
 #include "post/products.hpp"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -103,6 +105,23 @@ struct Staging {
       fs::remove_all(dir, ec);
   }
 };
+
+/// Removes the staging folders (.staging-PID) of sph-post runs that were killed (Ctrl-C) before
+/// they could remove their own: those whose process no longer exists.
+void remove_dead_staging(const fs::path &post_dir) {
+  std::error_code ec;
+  for (const auto &e : fs::directory_iterator(post_dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind(".staging-", 0) != 0)
+      continue;
+    char *end = nullptr;
+    const long pid = std::strtol(name.c_str() + 9, &end, 10);
+    if (pid <= 0 || *end != '\0')
+      continue;
+    if (::kill(pid_t(pid), 0) != 0 && errno == ESRCH)
+      fs::remove_all(e.path(), ec);
+  }
+}
 
 /// Accumulates wall time per stage.
 struct Timer {
@@ -1532,6 +1551,7 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
   x.frame.z_w = p.water_level;
   x.frame.lpp = p.lpp;
   fs::create_directories(post_dir);
+  remove_dead_staging(post_dir);
   Staging staging{post_dir / (".staging-" + std::to_string(::getpid()))};
   fs::remove_all(staging.dir);
   x.stage = staging.dir;

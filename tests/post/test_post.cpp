@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -210,6 +211,28 @@ TEST_F(PostTest, GaugesRecoverTheElevation3D) {
     for (int g = 0; g < 5; ++g)
       EXPECT_NEAR(std::stod(rows[t + 1][g + 1]), eta(xs[g], c[t]), dx / 4)
           << "gauge " << g << " at t index " << t;
+}
+
+// A run killed by Ctrl-C leaves its staging folder behind; the next run removes it, but not
+// the staging folder of a run still going (its process alive).
+TEST_F(PostTest, StagingOfAKilledRunIsRemoved) {
+  write<3>(0, 0.0, wavy<3>(1.0));
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0)
+    ::_exit(0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child); // now a process that no longer exists
+  const fs::path dead = dir_ / "post" / (".staging-" + std::to_string(child));
+  const fs::path alive = dir_ / "post" / (".staging-" + std::to_string(::getppid()));
+  for (const fs::path &d : {dead, alive}) {
+    fs::create_directories(d / ".work");
+    std::ofstream(d / "gauges.csv") << "half a file\n";
+  }
+  post::make_products(make_case(3, ""), dir_ / "run", dir_ / "post", post::parse_products("none"));
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(alive / "gauges.csv"));
+  EXPECT_TRUE(fs::exists(dir_ / "post" / "series_summary.csv"));
 }
 
 TEST_F(PostTest, SeriesSummaryNamesTheSnapshotFolder) {
