@@ -180,13 +180,30 @@ ProfileExtrema first_crest_trough(const Curve &c) {
     return e;
   e.crest_x = c.x[i];
   e.crest_z = c.y[i];
-  for (++i; i < n && c.y[i] > 0; ++i)
-    if (c.y[i] > e.crest_z) {
-      e.crest_x = c.x[i];
-      e.crest_z = c.y[i];
-    }
-  if (i == n)
-    return e;
+  for (;;) {
+    for (++i; i < n && c.y[i] > 0; ++i)
+      if (c.y[i] > e.crest_z) {
+        e.crest_x = c.x[i];
+        e.crest_z = c.y[i];
+      }
+    if (i == n)
+      return e;
+    // A dip below zero shallower than a tenth of the crest's height (the higher of the humps on
+    // either side), with the profile up again after it, is a wiggle of the crest, as the trough
+    // rule below passes over one on the way down: the crest goes on past it.
+    std::size_t up = i;
+    double lowest = 0;
+    for (; up < n && !(c.y[up] > 0); ++up)
+      lowest = std::min(lowest, c.y[up]);
+    if (up == n)
+      break;
+    double next = 0;
+    for (std::size_t k = up; k < n && c.y[k] > 0; ++k)
+      next = std::max(next, c.y[k]);
+    if (lowest <= -0.1 * std::max(e.crest_z, next))
+      break;
+    i = up - 1; // the loop above goes on from up
+  }
   e.down_x = crossing(i);
   const std::size_t below = i; // the points below z = 0: [below, end)
   std::size_t end = i;

@@ -48,8 +48,9 @@ Curve mean_hull_profile(const std::filesystem::path &csv, double t0, double t1,
 /// The first crest and the first trough of a hull wave profile (Fig. 6), on its points in
 /// ascending x: the first crest is the highest point from the first point above z = 0 up to the
 /// profile's next down-crossing of z = 0 (a stem that starts below the still level is passed
-/// over); the first trough is the first point after that crossing, and before the next
-/// up-crossing, that is the lowest within 5 % of the profile's length on either side of it and
+/// over, and so is a dip below zero shallower than a tenth of the crest's height that the profile
+/// comes up from again); the first trough is the first point after that crossing, and before the
+/// next up-crossing, that is the lowest within 5 % of the profile's length on either side of it and
 /// that the profile rises from by at least a tenth of the crest's height above it before it
 /// comes lower again (so that neither a wiggle on the way down, short or long, nor a deeper
 /// trough further aft is taken for it).
