@@ -126,6 +126,13 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
   if (tank.symmetry_min_y && !(bmin[1] < tank.min[1] && bmax[1] > tank.min[1]))
     throw sph::CaseError(where + "does not straddle the symmetry plane y = " + fmt(tank.min[1]) +
                          " m");
+  // The half ship: its centreplane is the symmetry plane, else the mirror image is another hull.
+  if (tank.symmetry_min_y && c.hull &&
+      std::abs(c.hull->fp_position[1] - tank.min[1]) > 1e-9 * std::max(1.0, c.hull->lpp))
+    throw sph::CaseError(c.file.string() +
+                         ": geometry.hull.fp_position: y = " + fmt(c.hull->fp_position[1]) +
+                         " m puts the centreplane off the symmetry plane y = " + fmt(tank.min[1]) +
+                         " m (geometry.tank.symmetry_min_y)");
 
   say("tank", 0);
   sph::ParticleStore<3> ps = fill_box_scene<3>(c, &rep.box);
@@ -245,16 +252,30 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
       const double dd = std::abs(d0.s);
       const K::Vector_3 n =
           dd > 1e-9 * dx ? (x - d0.closest) / dd : PMP::compute_face_normal(d0.face, q.mesh);
+      // The site of the point half a spacing behind the surface; where that is the particle's
+      // own site (behind an oblique face the point often lies in its own cell, and a thick solid
+      // was taken for a thin one: 17 % of a sphere's near-surface sites until stop 36), the next
+      // site into the solid along the normal's largest component. For a plane that site lies
+      // at least dx/sqrt(3) - dx/2 > 0 deep.
       const K::Point_3 behind = d0.closest - n * half;
-      const double c[3] = {behind.x(), behind.y(), behind.z()};
-      long id[3];
+      const double c[3] = {behind.x(), behind.y(), behind.z()}, nn[3] = {n.x(), n.y(), n.z()};
+      long id[3], own[3];
+      for (int d = 0; d < 3; ++d) {
+        id[d] = long(std::floor((c[d] - tank.min[d]) / dx)) - a[d];
+        own[d] = long(std::floor((ps.pos[d][p] - tank.min[d]) / dx)) - a[d];
+      }
+      if (id[0] == own[0] && id[1] == own[1] && id[2] == own[2]) {
+        int dm = 0;
+        for (int d = 1; d < 3; ++d)
+          if (std::abs(nn[d]) > std::abs(nn[dm]))
+            dm = d;
+        id[dm] += nn[dm] > 0 ? -1 : 1;
+      }
+      bool in_block = true;
       for (int d = 0; d < 3; ++d)
-        id[d] = std::clamp(long(std::floor((c[d] - tank.min[d]) / dx)) - a[d], 0L,
-                           (d == 0   ? nx
-                            : d == 1 ? ny
-                                     : nz) -
-                               1);
-      if (sd[cell(id[0], id[1], id[2])] >= 0) {
+        in_block = in_block && id[d] >= 0 && id[d] < (d == 0 ? nx : d == 1 ? ny : nz);
+      const bool solid_site = in_block && sd[cell(id[0], id[1], id[2])] < 0;
+      if (!solid_site) {
         moved_dist[m] = -2;
         continue;
       }

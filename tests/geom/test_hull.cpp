@@ -348,6 +348,40 @@ TEST(HullScene, BoxOnTheLatticeGivesExactCounts) {
   EXPECT_EQ(hull_ghosts, 496u);
 }
 
+TEST(HullScene, TheCentreplaneMustBeTheSymmetryPlane) {
+  // A half ship placed 0.05 m off the symmetry plane still straddles it, but its mirror image
+  // would be another hull: refused, naming the key.
+  const fs::path dir = scratch("offset");
+  write_stl(dir / "sphere.stl", sphere({0.2, 0, 0}, 0.2));
+  std::string text = hull_case("sphere.stl", 0.4, 0.02, {1.2, 0.5, 0.4}, -0.6, 0.4);
+  const std::string fp = "fp_position = [0.4, 0.0, 0.0]";
+  ASSERT_NE(text.find(fp), std::string::npos);
+  text.replace(text.find(fp), fp.size(), "fp_position = [0.4, 0.05, 0.0]");
+  const sph::Case c = case_in(dir, text);
+  try {
+    geom::fill_hull_scene(c, geom::prepare_hull(c), nullptr);
+    ADD_FAILURE() << "no error";
+  } catch (const sph::CaseError &e) {
+    EXPECT_NE(std::string(e.what()).find("geometry.hull.fp_position: y = 0.05"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(HullScene, AFinThinnerThanTheLatticeIsKeptAsGhosts) {
+  // A fin on the centreplane 0.5 dx thick (y in [-dx/4, dx/4]): no lattice site lies inside it,
+  // so the sites beside it (dx/4 from its face) stay where they are as ghosts, and the fin is
+  // represented at all: 10 along x by 6 below the water.
+  const double dx = 0.02;
+  const fs::path dir = scratch("fin");
+  write_stl(dir / "fin.stl", box({0, -0.25 * dx, -0.12}, {0.2, 0.25 * dx, 0.08}));
+  const sph::Case c = case_in(dir, hull_case("fin.stl", 0.2, dx, {1.0, 0.4, 0.2}, -0.4, 0.4));
+  geom::HullSceneReport r;
+  const auto ps = geom::fill_hull_scene(c, geom::prepare_hull(c), &r);
+  EXPECT_EQ(r.thin_ghosts, 60u);
+  EXPECT_EQ(r.moved_out, 0u);
+  EXPECT_EQ(r.fluid + r.removed_inside + r.removed_close + r.thin_ghosts, r.box.fluid);
+}
+
 TEST(HullScene, SphereVolumeGhostShellAndKernelSum) {
   // Sphere of radius 0.2 m centred on the waterline: half of it submerged.
   const double R = 0.2, dx = 0.02, h2 = 4 * dx;
@@ -368,6 +402,11 @@ TEST(HullScene, SphereVolumeGhostShellAndKernelSum) {
   EXPECT_NEAR(double(r.ghost_hull) * dx * dx * dx / shell, 1.0, 0.03);
   // Every fluid site is accounted for: kept, moved, removed or made a ghost.
   EXPECT_EQ(r.fluid + r.removed_inside + r.removed_close + r.thin_ghosts, r.box.fluid);
+  // A sphere 20 dx across is nowhere thinner than the lattice: every site closer than dx/2 is
+  // moved out, none is made a ghost outside the surface (stop 35's test took 17 % of them for a
+  // thin solid behind an oblique face).
+  EXPECT_GT(r.moved_out, 100u);
+  EXPECT_EQ(r.thin_ghosts, 0u);
   EXPECT_GE(r.min_fluid_distance, 0.5 * dx * (1 - 1e-3));
   EXPECT_GT(r.kernel_checked, 500u);
   EXPECT_GE(r.kernel_min, 0.98);
@@ -425,6 +464,10 @@ TEST(HullScene, WigleyLatticeVolume) {
   EXPECT_NEAR(r.section_max / (B * T / 3), 1.0, 0.02);
   EXPECT_NEAR(r.section_max_x, 0.25 + L / 2, dx);
   EXPECT_GE(r.min_fluid_distance, 0.5 * dx * (1 - 1e-3));
+  std::printf("wigley: kernel sum min %.4f at (%.4f, %.4f, %.4f), mean %.4f, below %zu; moved %zu, "
+              "thin %zu\n",
+              r.kernel_min, r.kernel_min_at[0], r.kernel_min_at[1], r.kernel_min_at[2],
+              r.kernel_mean, r.kernel_below, r.moved_out, r.thin_ghosts);
   EXPECT_GE(r.kernel_min, 0.98);
 }
 
