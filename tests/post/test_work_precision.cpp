@@ -222,33 +222,28 @@ TEST(ProfileExtrema, FirstCrestAndTroughOfACosine) {
   const auto e = post::first_crest_trough(cut);
   EXPECT_NEAR(e.trough_x, 0.35, 1e-12);
   EXPECT_TRUE(std::isnan(e.up_x));
-  // A shallow dip below zero between a low stem and the bow hump (-0.0005, a fortieth of the
-  // hump's 0.021): the crest is the hump, the trough the real one after it, not the dip.
-  const post::Curve dip = sampled_every_0005({{0.0, 0.005},
-                                              {0.03, 0.005},
-                                              {0.05, -0.0005},
-                                              {0.07, 0.0},
-                                              {0.15, 0.021},
-                                              {0.25, 0.0},
-                                              {0.35, -0.015},
-                                              {0.5, 0.0},
-                                              {1.0, 0.004}});
-  const auto pd = post::first_crest_trough(dip);
+  // A dip below zero of depth `dip` between a low stem (0.005) and the bow hump (0.021 at 0.15),
+  // then the trough -0.015 at 0.35.
+  auto stem_dip_hump = [](double dip) {
+    return post::first_crest_trough(sampled_every_0005({{0.0, 0.005},
+                                                        {0.03, 0.005},
+                                                        {0.05, -dip},
+                                                        {0.07, 0.0},
+                                                        {0.15, 0.021},
+                                                        {0.25, 0.0},
+                                                        {0.35, -0.015},
+                                                        {0.5, 0.0},
+                                                        {1.0, 0.004}}));
+  };
+  // 0.0005, a fortieth of the hump: the crest is the hump, the trough the real one after it,
+  // not the dip.
+  const auto pd = stem_dip_hump(0.0005);
   EXPECT_NEAR(pd.crest_x, 0.15, 1e-9);
   EXPECT_NEAR(pd.crest_z, 0.021, 1e-9);
   EXPECT_NEAR(pd.down_x, 0.25, 1e-6);
   EXPECT_NEAR(pd.trough_x, 0.35, 1e-9);
-  // As deep as a tenth of the hump it is a trough: the stem's crest and its dip are read.
-  const post::Curve deeper = sampled_every_0005({{0.0, 0.005},
-                                                 {0.03, 0.005},
-                                                 {0.05, -0.0025},
-                                                 {0.07, 0.0},
-                                                 {0.15, 0.021},
-                                                 {0.25, 0.0},
-                                                 {0.35, -0.015},
-                                                 {0.5, 0.0},
-                                                 {1.0, 0.004}});
-  const auto dd = post::first_crest_trough(deeper);
+  // 0.0025, more than a tenth of the hump: a trough; the stem's crest and its dip are read.
+  const auto dd = stem_dip_hump(0.0025);
   EXPECT_NEAR(dd.crest_z, 0.005, 1e-9);
   EXPECT_NEAR(dd.trough_x, 0.05, 1e-9);
   // A profile shaped as the coarse KCS one (piecewise linear through these knots, sampled
