@@ -140,7 +140,13 @@ sph::ParticleStore<3> fill_hull_scene(const sph::Case &c, const Hull &hull, Hull
 
   // The lattice of fill_box_scene: sites at tank.min + (k + 1/2) dx. The block of sites around
   // the hull (within 2h + dx of its bounding box, inside the tank).
-  const HullQuery q(hull.mesh);
+  const HullQuery q = [&] {
+    try {
+      return HullQuery(hull.mesh);
+    } catch (const MeshError &e) {
+      throw MeshError((c.hull ? c.hull->file.string() : c.file.string()) + ": " + e.what());
+    }
+  }();
   std::array<long, 3> a{}, b{};
   for (int d = 0; d < 3; ++d) {
     const long n = std::lround(std::ceil((tank.max[d] - tank.min[d]) / dx - 1e-9));
