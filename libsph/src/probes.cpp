@@ -172,16 +172,6 @@ BodyForce<D> body_force(const ParticleStore<D> &ps, const CellGrid<D> &grid,
 }
 
 template <int D>
-double fluid_indicator(const ParticleStore<D> &ps, const CellGrid<D> &grid,
-                       const WendlandC2<D> &kernel, const std::array<Real, D> &x) {
-  double s = 0;
-  for_each_near<D>(ps, grid, kernel, x, [&](std::uint32_t j, const std::array<Real, D> &, Real w) {
-    s += double(w) * ps.mass[j] / ps.rho[j];
-  });
-  return s;
-}
-
-template <int D>
 double wave_gauge(const ParticleStore<D> &ps, const CellGrid<D> &grid, const WendlandC2<D> &kernel,
                   const std::array<Real, D - 1> &horizontal, double z_min, double z_max,
                   double dx) {
@@ -233,8 +223,6 @@ template <int D> double front_position(const ParticleStore<D> &ps) {
   template double probe_pressure<D>(const ParticleStore<D> &, const CellGrid<D> &,                 \
                                     const WendlandC2<D> &, const Physics &,                        \
                                     const std::array<Real, D> &);                                  \
-  template double fluid_indicator<D>(const ParticleStore<D> &, const CellGrid<D> &,                \
-                                     const WendlandC2<D> &, const std::array<Real, D> &);          \
   template double wave_gauge<D>(const ParticleStore<D> &, const CellGrid<D> &,                     \
                                 const WendlandC2<D> &, const std::array<Real, D - 1> &, double,    \
                                 double, double);                                                   \

@@ -2,7 +2,7 @@
 //
 // All sums run over the fluid-like particles (fluid and buffer particles, never ghosts), with the
 // Wendland C2 kernel of the run (sph::WendlandC2, support 2h) and volumes V_j = m_j / rho_j:
-//   fluid indicator     F(x) = sum_j W(x - x_j) V_j   (the Shepard sum of sph::fluid_indicator)
+//   fluid indicator     F(x) = sum_j W(x - x_j) V_j   (the Shepard sum of sph::wave_gauge)
 //   solid indicator     G(x) = sum_g W(x - x_g) V_g   over ghost particles (optionally one body)
 //   velocity            linear moving least squares: u(x) = a_0 of the weighted fit
 //                       u_j ~ a_0 + a . (x_j - x) with weights W V_j, exact for linear fields.

@@ -23,11 +23,6 @@ double probe_pressure(const ParticleStore<D> &ps, const CellGrid<D> &grid,
                       const WendlandC2<D> &kernel, const Physics &phy,
                       const std::array<Real, D> &x);
 
-/// Fluid indicator sum_j W(x - x_j) m_j / rho_j over fluid-like particles.
-template <int D>
-double fluid_indicator(const ParticleStore<D> &ps, const CellGrid<D> &grid,
-                       const WendlandC2<D> &kernel, const std::array<Real, D> &x);
-
 /// Free-surface elevation at horizontal position (x[, y]) (Eq. 7): the highest point of a
 /// vertical column of points spaced dx/8 where the fluid indicator reaches gauge_threshold,
 /// refined by linear interpolation. With a symmetry plane in `grid` (half ship) the mirror images
