@@ -93,6 +93,10 @@ int main(int argc, char **argv) {
                      p.t, p.t_end, static_cast<long long>(p.step), p.dt, p.particle_steps_per_s,
                      cli::duration(p.eta_s).c_str());
       };
+    opt.on_notice = [](const std::string &m) {
+      std::printf("%s\n", m.c_str());
+      std::fflush(stdout);
+    };
     const sph::RunResult r = sph::run_case(c, opt);
     if (!quiet)
       std::fprintf(stderr, "\n");

@@ -270,6 +270,44 @@ private:
   double wall0_ = 0, cpu0_ = 0; // the series' times at the snapshot resumed from
 };
 
+/// Removes DIR/snap_K.h5 for every K >= `first` (never the input), and on a fresh run
+/// DIR/last_good.h5; what went is reported through opt.on_notice.
+void remove_later_snapshots(const RunOptions &opt, std::int64_t first) {
+  std::vector<std::pair<std::int64_t, fs::path>> later;
+  std::error_code ec;
+  for (const auto &e : fs::directory_iterator(opt.out_dir, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.size() != 14 || n.compare(0, 5, "snap_") != 0 || n.compare(11, 3, ".h5") != 0 ||
+        !std::all_of(n.begin() + 5, n.begin() + 11, [](char ch) { return ch >= '0' && ch <= '9'; }))
+      continue;
+    const std::int64_t k = std::stoll(n.substr(5, 6));
+    std::error_code same_ec; // the input exists (it has been read)
+    if (k >= first && !fs::equivalent(e.path(), opt.input, same_ec))
+      later.emplace_back(k, e.path());
+  }
+  if (ec)
+    throw std::runtime_error(opt.out_dir.string() + ": cannot list the folder: " + ec.message());
+  std::sort(later.rbegin(), later.rend());
+  const fs::path good = opt.out_dir / "last_good.h5";
+  const bool stale_good = !opt.resume && fs::exists(good);
+  for (const auto &[k, f] : later)
+    fs::remove(f);
+  if (stale_good)
+    fs::remove(good);
+  if ((later.empty() && !stale_good) || !opt.on_notice)
+    return;
+  std::string what;
+  if (!later.empty())
+    what = std::to_string(later.size()) + (later.size() == 1 ? " snapshot (" : " snapshots (") +
+           later.back().second.filename().string() +
+           (later.size() == 1 ? "" : " to " + later.front().second.filename().string()) + ")";
+  if (stale_good)
+    what += what.empty() ? "last_good.h5" : " and last_good.h5";
+  opt.on_notice("removed " + what + " of an earlier run from " + opt.out_dir.string() +
+                (opt.resume ? ": they lie after the snapshot resumed from"
+                            : ": a fresh run starts a new series"));
+}
+
 double process_cpu_s() {
   timespec ts{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
@@ -319,6 +357,12 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   };
   std::int64_t next_snap = opt.resume ? index_after(t0, snap_dt) : 0;
   std::int64_t next_mon = opt.resume ? index_after(t0, mon_dt) : 0;
+
+  // What an earlier run left past the point this one starts from is not this run's series:
+  // snapshots after the resume time (all of them on a fresh run, and its last_good.h5). They go
+  // once the input has been read and checked, so that a refused run leaves them as they were;
+  // the highest first, so that a kill part-way leaves a series that ends cleanly.
+  remove_later_snapshots(opt, next_snap);
 
   // The XDMF series: existing snapshots up to the resume time, then new ones.
   std::map<std::int64_t, XdmfEntry> series;

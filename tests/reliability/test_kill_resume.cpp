@@ -341,4 +341,65 @@ TEST(KillResume, TEndStopsEarlyAndAResumeGoesOnBitwise) {
   EXPECT_EQ(rel::slurp(run / "monitors.csv"), rel::slurp(ref / "monitors.csv"));
 }
 
+// An earlier, longer run's snapshots are not part of a new series: sph-post reads every
+// snap_*.h5 in the folder. A fresh run removes them (and a stale last_good.h5), a run resumed from
+// an earlier snapshot removes the ones after it, and a refused run removes nothing.
+TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
+  rel::TempDir tmp;
+  Runs r;
+  ASSERT_NO_FATAL_FAILURE(prepare(tmp, r));
+  const fs::path &case_file = r.case_file, &ref = r.ref, &run = r.run;
+  auto sph_run = [&](std::vector<std::string> extra, const std::string &tag) {
+    std::vector<std::string> args{case_file.string(), "--out", run.string(),
+                                  "--threads",        threads, "--quiet"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    return rel::run_tool("sph-run", args, tmp.path(), tag);
+  };
+  auto snapshots_on_disk = [&] {
+    int n = 0, last = -1;
+    for (int k = 0; k <= last_snapshot + 5; ++k)
+      if (fs::exists(run / sph::snapshot_name(k)))
+        ++n, last = k;
+    return std::pair{n, last};
+  };
+  ASSERT_EQ(sph_run({}, "full").code, 0);
+  ASSERT_EQ(snapshots_on_disk(), (std::pair{last_snapshot + 1, last_snapshot}));
+
+  // Refused (the particles file is cut short): the series stays whole.
+  const std::string particles = rel::slurp(run / "particles.h5");
+  rel::spit(run / "particles.h5", particles.substr(0, particles.size() / 2));
+  const auto refused = sph_run({}, "refused");
+  EXPECT_NE(refused.code, 0);
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot + 1, last_snapshot}));
+  rel::spit(run / "particles.h5", particles);
+
+  // Resumed from snapshot 5 to t = 0.1 s: 6 to 20 go, 6 to 10 come back with the same bits.
+  const auto mid =
+      sph_run({"--resume", (run / sph::snapshot_name(5)).string(), "--t-end", "0.1"}, "mid");
+  ASSERT_EQ(mid.code, 0) << mid.err;
+  EXPECT_NE(mid.out.find("removed 15 snapshots (snap_000006.h5 to snap_000020.h5)"),
+            std::string::npos)
+      << mid.out;
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot / 2 + 1, last_snapshot / 2}));
+  for (int k = 0; k <= last_snapshot / 2; ++k)
+    EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
+        << "snapshot " << k;
+
+  // A fresh run to t = 0.05 s: snapshots 6 to 10 and the stale last_good.h5 go.
+  fs::copy_file(run / sph::snapshot_name(3), run / "last_good.h5");
+  const auto fresh = sph_run({"--t-end", "0.05"}, "fresh");
+  ASSERT_EQ(fresh.code, 0) << fresh.err;
+  EXPECT_NE(fresh.out.find("removed 11 snapshots (snap_000000.h5 to snap_000010.h5) and "
+                           "last_good.h5"),
+            std::string::npos)
+      << fresh.out;
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{6, 5}));
+  EXPECT_FALSE(fs::exists(run / "last_good.h5"));
+  for (int k = 0; k <= 5; ++k)
+    EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
+        << "snapshot " << k;
+  const std::string x = rel::slurp(run / "snapshots.xdmf");
+  EXPECT_EQ(x.find(sph::snapshot_name(6)), std::string::npos) << "the index lists a removed file";
+}
+
 } // namespace

@@ -27,6 +27,7 @@ struct RunOptions {
   bool resume = false;           // continue the series from `input`
   std::function<void(const Progress &)> on_progress; // called about every progress_interval_s
   double progress_interval_s = 1.0;
+  std::function<void(const std::string &)> on_notice; // told what the run removed, if anything
   std::int64_t max_steps = -1; // stop after this many steps (benchmarks); -1: run to t_end
 };
 
