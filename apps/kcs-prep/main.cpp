@@ -1,7 +1,9 @@
 // kcs-prep: fills the numerical tank of a case with particles. Writes DIR/particles.h5 (the
 // snapshot format sph-run reads), DIR/particles.xdmf (ParaView), DIR/prep_report.txt and, for a
 // case with a [geometry.hull], DIR/hull.vtk (the placed, extruded hull surface) and
-// DIR/hull_distance.h5 (its signed distance field, for sph-run's wall guard).
+// DIR/hull_distance.h5 (its signed distance field, for sph-run's wall guard). They are written
+// into a staging folder DIR/.kcs-prep-staging-PID and moved into place once all are whole, so a
+// failed or killed kcs-prep leaves an earlier fill as it was.
 #include <sys/resource.h>
 
 #include <chrono>
@@ -17,6 +19,7 @@
 #include "geom/hull.hpp"
 #include "sph/case.hpp"
 #include "sph/snapshot.hpp"
+#include "sph/staging.hpp"
 
 namespace fs = std::filesystem;
 
@@ -28,22 +31,18 @@ double peak_rss_mib() {
   return double(u.ru_maxrss) / 1024.0;
 }
 
-/// Writes text to `file` through a temporary name, so a failed run never leaves half a file.
+/// Writes text to a staged file.
 void write_text(const fs::path &file, const std::string &text) {
-  const fs::path tmp = file.string() + ".tmp";
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out)
-      throw std::runtime_error(tmp.string() + ": cannot write");
-  }
-  fs::rename(tmp, file);
+  std::ofstream out(file);
+  out << text;
+  out.close();
+  if (!out)
+    throw std::runtime_error(file.string() + ": cannot write");
 }
 
 template <int D>
 void write_particles(const sph::Case &c, const fs::path &out, const sph::ParticleStore<D> &ps,
                      double h, double c0) {
-  fs::create_directories(out);
   sph::SnapshotMeta meta;
   meta.dx = c.dx;
   meta.h = h;
@@ -89,7 +88,8 @@ template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
                  c.file.c_str(), c.dx);
     return 1;
   }
-  write_particles<D>(c, out, ps, rep.h, rep.c0);
+  const sph::StagingDir stage(out, ".kcs-prep-staging-");
+  write_particles<D>(c, stage.path(), ps, rep.h, rep.c0);
   const std::string text =
       line("case        %s (%dD), %s\n", c.name.c_str(), D, c.file.c_str()) +
       line("dx         %g m\nh          %g m (h/dx = %g)\nc0         %g m/s\n", c.dx, rep.h,
@@ -101,8 +101,9 @@ template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
       (rep.side ? line("side       %zu particles (open side)\n", rep.side) : std::string()) +
       line("ghost      %zu particles (%zu layers behind walls)\ntotal      %zu particles\n",
            rep.ghost, rep.ghost_layers, ps.size());
+  write_text(stage / "prep_report.txt", text);
+  stage.commit({"prep_report.txt", "particles.xdmf", "particles.h5"});
   std::fputs(text.c_str(), stdout);
-  write_text(out / "prep_report.txt", text);
   std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView)\n", out.c_str(), out.c_str());
   return 0;
 }
@@ -197,14 +198,18 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
                r.kernel_checked, r.kernel_min, r.kernel_min_at[0], r.kernel_min_at[1],
                r.kernel_min_at[2], r.kernel_mean, r.kernel_below, r.kernel_threshold);
   text += blockage_line(c, r);
-  write_particles<3>(c, out, ps, r.box.h, r.box.c0);
-  sph::write_solid_distance(out / "hull_distance.h5", r.distance);
-  geom::write_vtk(out / "hull.vtk", hull.mesh, "kcs-prep hull surface (tank axes) of " + c.name);
+  const sph::StagingDir stage(out, ".kcs-prep-staging-");
+  write_particles<3>(c, stage.path(), ps, r.box.h, r.box.c0);
+  sph::write_solid_distance(stage / "hull_distance.h5", r.distance);
+  geom::write_vtk(stage / "hull.vtk", hull.mesh, "kcs-prep hull surface (tank axes) of " + c.name);
   const double t_all = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   text += line("time        %.1f s (fill %.1f s, writing %.1f s), peak memory %.0f MiB\n", t_all,
                t_fill, t_all - t_fill, peak_rss_mib());
+  write_text(stage / "prep_report.txt", text);
+  // particles.h5 last: sph-run reads it with hull_distance.h5, which is in place by then.
+  stage.commit(
+      {"prep_report.txt", "hull.vtk", "hull_distance.h5", "particles.xdmf", "particles.h5"});
   std::fputs(text.c_str(), stdout);
-  write_text(out / "prep_report.txt", text);
   std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView), %s/hull.vtk, "
               "%s/hull_distance.h5 (the hull's signed distance, for sph-run's wall guard)\n",
               out.c_str(), out.c_str(), out.c_str(), out.c_str());

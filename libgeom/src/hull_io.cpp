@@ -542,6 +542,7 @@ void write_vtk(const fs::path &file, const TriMesh &mesh, const std::string &tit
     out << "POLYGONS " << mesh.faces.size() << ' ' << 4 * mesh.faces.size() << '\n';
     for (const auto &f : mesh.faces)
       out << "3 " << f[0] << ' ' << f[1] << ' ' << f[2] << '\n';
+    out.close(); // the last buffer is written here
     if (!out)
       throw MeshError(tmp.string() + ": write failed");
   }

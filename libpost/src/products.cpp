@@ -1,10 +1,6 @@
 #include "post/products.hpp"
 
-#include <signal.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <climits>
 #include <cmath>
@@ -23,6 +19,7 @@
 #include "sph/probes.hpp"
 #include "sph/snapshot.hpp"
 #include "sph/solid_distance.hpp"
+#include "sph/staging.hpp"
 
 namespace post {
 
@@ -94,33 +91,6 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 /// Runs gnuplot on a script; false when gnuplot is missing or fails.
 bool gnuplot(const fs::path &script) {
   return std::system(("gnuplot '" + script.string() + "' >/dev/null 2>&1").c_str()) == 0;
-}
-
-/// Removes the staging folder unless released.
-struct Staging {
-  fs::path dir;
-  ~Staging() {
-    std::error_code ec;
-    if (!dir.empty())
-      fs::remove_all(dir, ec);
-  }
-};
-
-/// Removes the staging folders (.staging-PID) of sph-post runs that were killed (Ctrl-C) before
-/// they could remove their own: those whose process no longer exists.
-void remove_dead_staging(const fs::path &post_dir) {
-  std::error_code ec;
-  for (const auto &e : fs::directory_iterator(post_dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind(".staging-", 0) != 0)
-      continue;
-    char *end = nullptr;
-    const long pid = std::strtol(name.c_str() + 9, &end, 10);
-    if (pid <= 0 || *end != '\0')
-      continue;
-    if (::kill(pid_t(pid), 0) != 0 && errno == ESRCH)
-      fs::remove_all(e.path(), ec);
-  }
 }
 
 /// Accumulates wall time per stage.
@@ -1550,12 +1520,9 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
   x.frame.y_c = p.y_centreplane;
   x.frame.z_w = p.water_level;
   x.frame.lpp = p.lpp;
-  fs::create_directories(post_dir);
-  remove_dead_staging(post_dir);
-  Staging staging{post_dir / (".staging-" + std::to_string(::getpid()))};
-  fs::remove_all(staging.dir);
-  x.stage = staging.dir;
-  x.tmp = staging.dir / ".work";
+  const sph::StagingDir staging(post_dir, ".staging-");
+  x.stage = staging.path();
+  x.tmp = staging / ".work";
   fs::create_directories(x.tmp);
 
   PostReport rep;
@@ -1567,10 +1534,7 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
     run_series<3>(x, files, rep.snapshots);
 
   // All complete: move into place (each rename replaces one file atomically).
-  for (const fs::path &rel : x.files) {
-    fs::create_directories((post_dir / rel).parent_path());
-    fs::rename(x.stage / rel, post_dir / rel);
-  }
+  staging.commit(x.files);
   for (const fs::path &rel : x.stale)
     fs::remove(post_dir / rel);
   rep.files = x.files;

@@ -31,6 +31,12 @@ namespace fs = std::filesystem;
 
 /// Stops HDF5 from printing its error stack; errors are reported through SnapshotError.
 void silence_hdf5() {
+  // A file whose close failed (a full disk) stays in HDF5's table, and HDF5 1.10's clean-up at
+  // exit crashes on it (SIGSEGV in H5F__close_cb), which turned a clear error into exit status
+  // 139. So no clean-up at exit: every file is closed where it is written or read. This must
+  // come before the library's first call, which is the one below.
+  static const bool no_atexit = H5dont_atexit() >= 0;
+  (void)no_atexit;
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
 }
 
@@ -52,6 +58,17 @@ std::string hdf5_detail() {
   };
   H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD, walk, &out);
   H5Eclear2(H5E_DEFAULT);
+  // A failed system call comes as "file write failed: time = ..., error message = 'File too
+  // large', buf = ...": its head and the system's message are what a user needs.
+  const std::string key = "error message = '";
+  const auto at = out.find(key), head = out.find(':');
+  if (at != std::string::npos && head != std::string::npos && head < at) {
+    const auto end = out.find('\'', at + key.size());
+    out = out.substr(0, head) + ": " + out.substr(at + key.size(), end - at - key.size());
+  }
+  for (char &ch : out)
+    if (ch == '\n')
+      ch = ' ';
   return out;
 }
 

@@ -7,9 +7,11 @@
 #include <gtest/gtest.h>
 
 #include <hdf5.h>
+#include <sys/resource.h>
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <functional>
 #include <limits>
 #include <map>
@@ -205,6 +207,55 @@ TEST_F(BadInput, BadThreadCount) {
         << r.err;
   }
   EXPECT_TRUE(contents(out()) == before);
+}
+
+/// Runs `f` with writes limited to `bytes` per file (a full disk: the write fails with EFBIG,
+/// the signal it raises ignored). The limit and the ignored signal pass to child processes.
+template <class F> void with_file_size_limit(rlim_t bytes, F &&f) {
+  rlimit was{};
+  ASSERT_EQ(::getrlimit(RLIMIT_FSIZE, &was), 0);
+  rlimit small = was;
+  small.rlim_cur = bytes;
+  auto *const old_handler = std::signal(SIGXFSZ, SIG_IGN);
+  ASSERT_EQ(::setrlimit(RLIMIT_FSIZE, &small), 0);
+  f();
+  ::setrlimit(RLIMIT_FSIZE, &was);
+  std::signal(SIGXFSZ, old_handler);
+}
+
+// A disk that fills while kcs-prep writes a new fill (particles.h5 of a finer lattice is larger
+// than the limit) leaves the earlier fill byte for byte and no staging folder, and exits 1 naming
+// the file and the system's reason. So does sph-run when its first snapshot cannot be written
+// (HDF5's clean-up at exit used to crash on the file it could not close: exit status 139).
+TEST(FullDisk, KcsPrepKeepsTheEarlierFillAndSphRunExitsOne) {
+  rel::TempDir tmp;
+  const fs::path good = tmp / "good.toml", finer = tmp / "finer.toml", out = tmp / "out";
+  rel::spit(good, good_case);
+  rel::spit(finer, replace(good_case, "dx = 0.02", "dx = 0.01"));
+  ASSERT_EQ(rel::run_tool("kcs-prep", {good.string(), "--out", out.string()}, tmp.path(), "a").code,
+            0);
+  const auto before = contents(out);
+  ASSERT_EQ(before.count("particles.h5"), 1u);
+  const rlim_t limit = before.at("particles.h5").size() - 4096;
+  rel::Result prep, run;
+  with_file_size_limit(limit, [&] {
+    prep = rel::run_tool("kcs-prep", {finer.string(), "--out", out.string()}, tmp.path(), "b");
+  });
+  EXPECT_EQ(prep.code, 1) << prep.err;
+  EXPECT_NE(prep.err.find(".kcs-prep-staging-"), std::string::npos) << prep.err;
+  EXPECT_NE(prep.err.find("particles.h5': cannot flush file (HDF5: file write failed: File too "
+                          "large)"),
+            std::string::npos)
+      << prep.err;
+  EXPECT_TRUE(contents(out) == before) << "the earlier fill was changed or a staging folder left";
+
+  with_file_size_limit(limit, [&] {
+    run = rel::run_tool("sph-run", {good.string(), "--out", out.string(), "--quiet"}, tmp.path(),
+                        "c");
+  });
+  EXPECT_EQ(run.code, 1) << run.err;
+  EXPECT_NE(run.err.find("snap_000000.h5': cannot flush file"), std::string::npos) << run.err;
+  EXPECT_FALSE(fs::exists(out / sph::snapshot_name(0)));
 }
 
 // ---- broken snapshots ----------------------------------------------------------------------

@@ -1,6 +1,7 @@
 // Snapshots: HDF5 round trip, validation on read, crash-safe writing, XDMF index.
 #include "sph/snapshot.hpp"
 #include "sph/solid_distance.hpp"
+#include "sph/staging.hpp"
 
 #include <gtest/gtest.h>
 #include <hdf5.h>
@@ -381,5 +382,44 @@ TEST(SolidDistanceFile, RoundTripAndErrors) {
   const auto size = fs::file_size(file);
   fs::resize_file(file, size / 2);
   EXPECT_THROW(sph::read_solid_distance(file), sph::SnapshotError);
+  fs::remove_all(dir);
+}
+
+// The staging folder of kcs-prep and sph-post (sph/staging.hpp): nothing reaches the parent
+// folder before commit(); what is left uncommitted goes with the object; the folders of dead
+// processes go when the next one is made, those of live processes stay.
+TEST(StagingDir, CommitsOrLeavesTheParentAsItWas) {
+  const fs::path dir = fs::temp_directory_path() / ("sph_staging_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  auto write = [](const fs::path &f, const std::string &text) {
+    fs::create_directories(f.parent_path());
+    std::ofstream(f) << text;
+  };
+  write(dir / "a.txt", "earlier");
+  const fs::path dead = dir / ".t-2147483647"; // beyond any pid_max
+  const fs::path live = dir / (".t-" + std::to_string(::getppid()));
+  fs::create_directories(dead);
+  fs::create_directories(live);
+  {
+    const sph::StagingDir s(dir, ".t-");
+    EXPECT_EQ(s.path(), dir / (".t-" + std::to_string(::getpid())));
+    EXPECT_FALSE(fs::exists(dead)) << "a dead process's staging folder is left";
+    EXPECT_TRUE(fs::exists(live)) << "a live process's staging folder was removed";
+    write(s / "a.txt", "new");
+    write(s / "sub/b.txt", "new b");
+  } // a failure before commit: nothing moved
+  EXPECT_EQ(slurp(dir / "a.txt"), "earlier");
+  EXPECT_FALSE(fs::exists(dir / "sub"));
+  EXPECT_FALSE(fs::exists(dir / (".t-" + std::to_string(::getpid()))));
+  {
+    const sph::StagingDir s(dir, ".t-");
+    write(s / "a.txt", "new");
+    write(s / "sub/b.txt", "new b");
+    s.commit({"a.txt", "sub/b.txt"});
+  }
+  EXPECT_EQ(slurp(dir / "a.txt"), "new");
+  EXPECT_EQ(slurp(dir / "sub/b.txt"), "new b");
+  EXPECT_FALSE(fs::exists(dir / (".t-" + std::to_string(::getpid()))));
   fs::remove_all(dir);
 }
