@@ -41,9 +41,23 @@ inline void usage(const Spec &s, std::FILE *to) {
                "print the version");
 }
 
+/// Exits 2 if `option` was given together with any of `others`, which do not apply with it.
+inline void refuse_with(const Args &a, const Spec &s, const std::string &option,
+                        const std::vector<std::string> &others, const char *why) {
+  if (!a.options.count(option) && !a.flags.count(option))
+    return;
+  for (const std::string &o : others)
+    if (a.options.count(o) || a.flags.count(o)) {
+      std::fprintf(stderr, "%s: %s and %s do not go together: %s\n", s.tool, option.c_str(),
+                   o.c_str(), why);
+      std::exit(2);
+    }
+}
+
 /// Parses argv; exits on --help / --version / errors.
 inline Args parse(int argc, char **argv, const Spec &s) {
   Args a;
+  bool out_given = false; // an option with a value given twice is refused: which one counts?
   auto option_name = [](const std::string &k) { return k.substr(0, k.find(' ')); };
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -60,6 +74,12 @@ inline Args parse(int argc, char **argv, const Spec &s) {
         std::fprintf(stderr, "%s: --out needs a folder\n", s.tool);
         std::exit(2);
       }
+      if (out_given) {
+        std::fprintf(stderr, "%s: --out given twice ('%s' and '%s')\n", s.tool, a.out.c_str(),
+                     argv[i + 1]);
+        std::exit(2);
+      }
+      out_given = true;
       a.out = argv[++i];
       continue;
     }
@@ -69,6 +89,11 @@ inline Args parse(int argc, char **argv, const Spec &s) {
         if (option_name(k) == arg) {
           if (i + 1 >= argc) {
             std::fprintf(stderr, "%s: %s needs a value\n", s.tool, arg.c_str());
+            std::exit(2);
+          }
+          if (const auto was = a.options.find(arg); was != a.options.end()) {
+            std::fprintf(stderr, "%s: %s given twice ('%s' and '%s')\n", s.tool, arg.c_str(),
+                         was->second.c_str(), argv[i + 1]);
             std::exit(2);
           }
           a.options[arg] = argv[++i];

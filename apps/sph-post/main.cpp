@@ -37,6 +37,9 @@ int main(int argc, char **argv) {
                           "end: to the earliest of the runs' last samples)"}},
       {}};
   const cli::Args args = cli::parse(argc, argv, spec);
+  cli::refuse_with(args, spec, "--compare", {"--run", "--products"},
+                   "--compare reads each folder's snapshots and writes only the error against run "
+                   "time");
   try {
     sph::Case c = sph::read_case(args.case_file);
     const auto window = args.options.find("--window");

@@ -209,6 +209,43 @@ TEST_F(BadInput, BadThreadCount) {
   EXPECT_TRUE(contents(out()) == before);
 }
 
+// An option given twice is refused (which value would count?), as are options that do not go
+// with --compare; each exits 2 before a file is read, and the output folder keeps every byte.
+TEST_F(BadInput, OptionsGivenTwiceOrThatDoNotGoTogether) {
+  const fs::path good = dir() / "good.toml";
+  const std::string o = out().string();
+  const auto before = contents(out());
+  struct Bad {
+    const char *tool;
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Bad> bad{
+      {"kcs-prep",
+       {"--out", o, "--out", o + "2"},
+       "--out given twice ('" + o + "' and '" + o + "2')"},
+      {"sph-run",
+       {"--out", o, "--threads", "1", "--threads", "2"},
+       "--threads given twice ('1' and '2')"},
+      {"sph-run", {"--out", o, "--t-end", "0.1", "--t-end", "0.2"}, "--t-end given twice"},
+      {"sph-post", {"--out", o, "--window", "0,1", "--window", "0,2"}, "--window given twice"},
+      {"sph-post",
+       {"--out", o, "--compare", o, "--run", o},
+       "--compare and --run do not go together"},
+      {"sph-post",
+       {"--out", o, "--products", "gauges", "--compare", o},
+       "--compare and --products do not go together"},
+  };
+  for (const auto &b : bad) {
+    std::vector<std::string> args{good.string()};
+    args.insert(args.end(), b.args.begin(), b.args.end());
+    const auto r = rel::run_tool(b.tool, args, dir(), "twice");
+    EXPECT_EQ(r.code, 2) << b.tool << ": " << r.err;
+    EXPECT_NE(r.err.find(b.message), std::string::npos) << b.tool << ": " << r.err;
+  }
+  EXPECT_TRUE(contents(out()) == before);
+}
+
 /// Runs `f` with writes limited to `bytes` per file (a full disk: the write fails with EFBIG,
 /// the signal it raises ignored). The limit and the ignored signal pass to child processes.
 template <class F> void with_file_size_limit(rlim_t bytes, F &&f) {
