@@ -80,6 +80,16 @@ struct Bar {
   }
 };
 
+/// The case's still-level notes (sph::still_level_notes), each on stderr and as a report line.
+std::string still_level_lines(const sph::Case &c) {
+  std::string text;
+  for (const std::string &n : sph::still_level_notes(c)) {
+    std::fprintf(stderr, "kcs-prep: %s: note: %s\n", c.file.c_str(), n.c_str());
+    text += "note        " + n + "\n";
+  }
+  return text;
+}
+
 template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
   geom::FillReport rep;
   const sph::ParticleStore<D> ps = geom::fill_box_scene<D>(c, &rep);
@@ -100,7 +110,8 @@ template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
            : std::string()) +
       (rep.side ? line("side       %zu particles (open side)\n", rep.side) : std::string()) +
       line("ghost      %zu particles (%zu layers behind walls)\ntotal      %zu particles\n",
-           rep.ghost, rep.ghost_layers, ps.size());
+           rep.ghost, rep.ghost_layers, ps.size()) +
+      still_level_lines(c);
   write_text(stage / "prep_report.txt", text);
   stage.commit({"prep_report.txt", "particles.xdmf", "particles.h5"});
   std::fputs(text.c_str(), stdout);
@@ -159,10 +170,15 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
                      line("hull        %s (scale %g)\n", hs.file.c_str(), hs.scale);
   for (const std::string &l : hull.check.lines())
     text += "  " + l + "\n";
+  // fp_position places the ship axes' origin frame before trim and sinkage; the FP itself moves
+  // with them (1 deg about midship: 0.053 m down for the KCS model).
+  const geom::Point3 fp = geom::ship_to_tank(hs, {hs.lpp, 0.0, 0.0});
   text += line("attitude    trim %g deg bow down about (%g, %g, %g) (ship axes), sinkage %g m; "
-               "turned 180 deg about z (bow to -x, the inflow); FP at (%g, %g, %g)\n",
+               "turned 180 deg about z (bow to -x, the inflow); geometry.hull.fp_position "
+               "(%g, %g, %g) is the FP before trim and sinkage, which put it at "
+               "(%.5g, %.5g, %.5g)\n",
                hs.trim_deg, (*hs.pivot)[0], (*hs.pivot)[1], (*hs.pivot)[2], hs.sinkage,
-               hs.fp_position[0], hs.fp_position[1], hs.fp_position[2]);
+               hs.fp_position[0], hs.fp_position[1], hs.fp_position[2], fp[0], fp[1], fp[2]);
   if (hull.extruded)
     text += line("extrusion   deck removed (%zu faces), %zu deck-edge points (z %.4g to %.4g m) "
                  "extruded to z = %g m\n",
@@ -197,7 +213,7 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
                "2h below the surface: min %.4f at (%.4g, %.4g, %.4g), mean %.4f, %zu below %.2f\n",
                r.kernel_checked, r.kernel_min, r.kernel_min_at[0], r.kernel_min_at[1],
                r.kernel_min_at[2], r.kernel_mean, r.kernel_below, r.kernel_threshold);
-  text += blockage_line(c, r);
+  text += blockage_line(c, r) + still_level_lines(c);
   const sph::StagingDir stage(out, ".kcs-prep-staging-");
   write_particles<3>(c, stage.path(), ps, r.box.h, r.box.c0);
   sph::write_solid_distance(stage / "hull_distance.h5", r.distance);

@@ -534,6 +534,10 @@ void check_root(Ctx &ctx, const toml::table &tbl, const std::string &, Case &c) 
     ctx.fail(child(ob, "outflow_level").source(), "open_boundary.outflow_level",
              "must lie between the tank's floor and water_level (" + fmt(tank.min[v]) + ", " +
                  fmt(o.water_level) + "], got " + fmt(*o.outflow_level));
+  // sph-post measures heights from the still-water level: the inflow's, unless [post] says.
+  const toml::table *post = tbl.get("post") ? tbl.get("post")->as_table() : nullptr;
+  if (!post || !post->get("water_level"))
+    c.post.water_level = o.water_level;
 }
 
 const std::vector<std::pair<std::string_view, Slip>> slips = {{"no-slip", Slip::no_slip},
@@ -816,6 +820,33 @@ Case read_case(const std::filesystem::path &file) {
   Case c = parse_case(text.str(), file);
   c.file = file;
   return c;
+}
+
+std::vector<std::string> still_level_notes(const Case &c) {
+  std::vector<std::string> notes;
+  if (!c.open_boundary || c.fluid.empty())
+    return notes;
+  const int v = c.dimension - 1;
+  const double level = c.open_boundary->water_level;
+  std::size_t k = 0;
+  for (std::size_t i = 1; i < c.fluid.size(); ++i)
+    if (c.fluid[i].max[v] > c.fluid[k].max[v])
+      k = i;
+  const double top = c.fluid[k].max[v];
+  const double tol = 1e-9 * std::max(1.0, std::abs(level));
+  char diff[32];
+  std::snprintf(diff, sizeof diff, "%.4g", std::abs(top - level));
+  if (std::abs(top - level) > tol)
+    notes.push_back(
+        "the water in the tank starts at z = " + fmt(top) + " (the top of geometry.fluid[" +
+        std::to_string(k) + "]), " + diff + " m " + (top > level ? "above" : "below") +
+        " open_boundary.water_level = " + fmt(level) + ", the level the inflow fills to");
+  if (std::abs(c.post.water_level - level) > tol)
+    notes.push_back(
+        "post.water_level = " + fmt(c.post.water_level) +
+        ": sph-post's heights are measured from it, not from open_boundary.water_level = " +
+        fmt(level));
+  return notes;
 }
 
 std::vector<PostGaugeSpec> kcs_table2_gauges() {

@@ -504,6 +504,37 @@ TEST(CaseErrors, OutflowLevel) {
   expect_error(text, line_of(text, "outflow_level"), "open_boundary.outflow_level", "number");
 }
 
+// One still-water level: post.water_level takes the inflow's when it is left out; a tank that
+// starts at another level, or an explicit post.water_level that differs, is reported.
+TEST(CaseErrors, OneStillWaterLevel) {
+  const std::string base =
+      replace(dam2d, "slip = \"no-slip\"", "slip = \"free-slip\"") +
+      "[open_boundary]\nvelocity = 1.0\ninflow_length = 0.04\noutflow_length = 0.04\n"
+      "water_level = 0.6\n";
+  EXPECT_DOUBLE_EQ(sph::parse_case(base, "test.toml").post.water_level, 0.6);
+  EXPECT_TRUE(sph::still_level_notes(sph::parse_case(base, "test.toml")).empty());
+  Case c = sph::parse_case(base + "[post]\nwater_level = 0.0\n", "test.toml");
+  EXPECT_DOUBLE_EQ(c.post.water_level, 0.0);
+  auto notes = sph::still_level_notes(c);
+  ASSERT_EQ(notes.size(), 1u);
+  EXPECT_EQ(notes[0], "post.water_level = 0: sph-post's heights are measured from it, not from "
+                      "open_boundary.water_level = 0.6");
+  c = sph::parse_case(replace(base, "water_level = 0.6", "water_level = 0.5"), "test.toml");
+  notes = sph::still_level_notes(c);
+  ASSERT_EQ(notes.size(), 1u);
+  EXPECT_EQ(notes[0], "the water in the tank starts at z = 0.6 (the top of geometry.fluid[0]), "
+                      "0.1 m above open_boundary.water_level = 0.5, the level the inflow fills to");
+  // A lower block (water under a plate, say) does not set the level.
+  c = sph::parse_case(replace(base, "[[geometry.obstacle]]",
+                              "[[geometry.fluid]]\nmin = [1.3, 0]\nmax = [1.5, 0.3]\n\n"
+                              "[[geometry.obstacle]]"),
+                      "test.toml");
+  EXPECT_EQ(c.fluid.size(), 2u);
+  EXPECT_TRUE(sph::still_level_notes(c).empty());
+  // Without open boundaries post.water_level keeps its default, 0.
+  EXPECT_DOUBLE_EQ(sph::parse_case(dam2d, "test.toml").post.water_level, 0.0);
+}
+
 // What the inflow holds: the stream and the still level (the default) or the incoming
 // characteristic.
 TEST(CaseErrors, InflowCondition) {

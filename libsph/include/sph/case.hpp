@@ -89,13 +89,14 @@ struct ObstacleSpec {
 /// the bow faces the inflow at min x: the hull is turned 180 degrees about z (a rotation, so the
 /// mesh orientation is kept) after trim and sinkage.
 struct HullSpec {
-  std::filesystem::path file;       // mesh file, relative paths against the case file's folder
-  double scale = 1.0;               // mesh units -> m
-  double lpp = 0.0;                 // length between perpendiculars [m] (after scale)
-  double trim_deg = 0.0;            // trim [deg] about the pivot, positive bow down
-  std::optional<Vec3d> pivot;       // ship axes [m] (y unused); default (lpp/2, 0, 0)
-  double sinkage = 0.0;             // [m], positive down
-  Vec3d fp_position{};              // tank position of the FP on the design waterline [m]
+  std::filesystem::path file; // mesh file, relative paths against the case file's folder
+  double scale = 1.0;         // mesh units -> m
+  double lpp = 0.0;           // length between perpendiculars [m] (after scale)
+  double trim_deg = 0.0;      // trim [deg] about the pivot, positive bow down
+  std::optional<Vec3d> pivot; // ship axes [m] (y unused); default (lpp/2, 0, 0)
+  double sinkage = 0.0;       // [m], positive down
+  Vec3d
+      fp_position{}; // tank position of the FP on the design waterline before trim and sinkage [m]
   std::optional<double> extrude_to; // tank z [m] of the top of the vertical side extrusion
   bool cap_deck = false;            // close an open deck (the highest open border)
   int max_hole_edges = 16;          // holes of at most this many border edges are filled
@@ -231,6 +232,12 @@ Case read_case(const std::filesystem::path &file);
 
 /// Parses case text (for tests); `name` is used in messages as the file name.
 Case parse_case(const std::string &text, const std::filesystem::path &name);
+
+/// Where a case with open boundaries has more than one still-water level, one line each (empty
+/// when they agree): the highest fluid block's top against open_boundary.water_level (a scene may
+/// start raised on purpose), and an explicit post.water_level against it (left out, it takes
+/// open_boundary.water_level). kcs-prep reports them.
+std::vector<std::string> still_level_notes(const Case &c);
 
 /// The 15 wave gauges of the paper's Table 2 (KCS; x from the FP towards the stern, y from the
 /// centreplane [m], in the [post] frame), grouped by x station ("x0.000", ...).
