@@ -1392,7 +1392,7 @@ std::vector<GaugePoint> gauge_list(const sph::PostSpec &p) {
 /// pressure and viscous): forces.png against time and forces_mean.csv, each column's mean,
 /// standard deviation, lowest and highest over the window [mean_map_start, mean_map_end]; the
 /// means also on the progress line. Throws naming the file when it is missing or logs no force.
-static void forces_product(Ctx &x, const fs::path &monitors) {
+static void forces_product(Ctx &x, const fs::path &monitors, double t_last) {
   const std::string hint = "sph-run writes it beside the snapshots";
   std::vector<std::string> names{"time"};
   for (const auto &h : read_csv_header(monitors, hint))
@@ -1404,8 +1404,11 @@ static void forces_product(Ctx &x, const fs::path &monitors) {
   const auto col = read_csv_columns(monitors, names, hint);
   const sph::PostSpec &p = x.p;
   std::vector<std::size_t> in;
+  // An open window ends at the last snapshot, as for the other means: a run still going, or one
+  // killed, has logged rows past it.
+  const double t_end = p.mean_map_end > 0 ? p.mean_map_end : t_last;
   for (std::size_t r = 0; r < col[0].size(); ++r)
-    if (in_mean_window(p, col[0][r]))
+    if (in_mean_window(p, col[0][r]) && col[0][r] <= t_end + 1e-6 + 1e-8 * t_end)
       in.push_back(r);
   const std::string unit = x.c.dimension == 3 ? "N" : "N/m";
   if (!in.empty()) {
@@ -1474,6 +1477,7 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
   // So does a series of more than one lattice (snapshots of two runs in one folder) or one
   // written for another case's lattice: every product assumes the case's dx and h throughout.
   std::optional<sph::SnapshotMeta> first;
+  double t_last = 0; // the time of the last snapshot
   auto fmt = [](double v) {
     std::ostringstream o;
     o.precision(9);
@@ -1482,6 +1486,7 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
   };
   for (const auto &f : files) {
     const sph::SnapshotMeta m = sph::read_snapshot_meta(f);
+    t_last = m.time;
     if (m.dimension != c.dimension)
       throw PostError(f.string() + ": a " + std::to_string(m.dimension) + "D snapshot, but " +
                       c.file.string() + " is a " + std::to_string(c.dimension) + "D case");
@@ -1527,7 +1532,7 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
 
   PostReport rep;
   if (what.forces) // first: a missing log stops the run before the snapshots are read
-    x.timer.time("forces", [&] { forces_product(x, run_dir / "monitors.csv"); });
+    x.timer.time("forces", [&] { forces_product(x, run_dir / "monitors.csv", t_last); });
   if (c.dimension == 2)
     run_series<2>(x, files, rep.snapshots);
   else

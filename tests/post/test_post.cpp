@@ -304,6 +304,13 @@ TEST_F(PostTest, ForcesFromTheRunsMonitors) {
   EXPECT_EQ(rows[3][0], "force_hull_z");
   EXPECT_DOUBLE_EQ(std::stod(rows[3][1]), 10.0);
   EXPECT_TRUE(fs::exists(dir_ / "post" / "forces.png"));
+  // An open window ends at the last snapshot (t = 1 s), not at the log's last row: x = 2, 3.
+  write<3>(2, 1.0, wavy<3>(1.0));
+  run(make_case(3, "forces = true\nmean_map_start = 0.5\n"), "forces");
+  const auto open = csv(dir_ / "post" / "forces_mean.csv");
+  ASSERT_EQ(open.size(), 4u);
+  EXPECT_DOUBLE_EQ(std::stod(open[1][1]), 2.5);
+  EXPECT_EQ(open[1][5], "2");
   // Without the log: an error naming it, and what is there stays.
   fs::remove(dir_ / "run" / "monitors.csv");
   try {
