@@ -113,6 +113,7 @@ template <int D> int prepare_box(const sph::Case &c, const fs::path &out) {
            rep.ghost, rep.ghost_layers, ps.size()) +
       still_level_lines(c);
   write_text(stage / "prep_report.txt", text);
+  fs::remove(out / "particles.h5"); // a kill among the renames leaves no fill, not a mixed one
   stage.commit({"prep_report.txt", "particles.xdmf", "particles.h5"});
   std::fputs(text.c_str(), stdout);
   std::printf("output: %s/particles.h5, %s/particles.xdmf (ParaView)\n", out.c_str(), out.c_str());
@@ -222,7 +223,9 @@ int prepare_hull(const sph::Case &c, const fs::path &out) {
   text += line("time        %.1f s (fill %.1f s, writing %.1f s), peak memory %.0f MiB\n", t_all,
                t_fill, t_all - t_fill, peak_rss_mib());
   write_text(stage / "prep_report.txt", text);
-  // particles.h5 last: sph-run reads it with hull_distance.h5, which is in place by then.
+  // The old particles.h5 first and the new one last: sph-run reads it with hull_distance.h5, so
+  // a kill among the renames leaves no fill (sph-run refuses: run kcs-prep), not a mixed one.
+  fs::remove(out / "particles.h5");
   stage.commit(
       {"prep_report.txt", "hull.vtk", "hull_distance.h5", "particles.xdmf", "particles.h5"});
   std::fputs(text.c_str(), stdout);

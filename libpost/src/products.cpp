@@ -1405,7 +1405,8 @@ static void forces_product(Ctx &x, const fs::path &monitors, double t_last) {
   const sph::PostSpec &p = x.p;
   std::vector<std::size_t> in;
   // An open window ends at the last snapshot, as for the other means: a run still going, or one
-  // killed, has logged rows past it.
+  // killed, has logged rows past it. An explicit end is the user's (the log does not need
+  // snapshots).
   const double t_end = p.mean_map_end > 0 ? p.mean_map_end : t_last;
   for (std::size_t r = 0; r < col[0].size(); ++r)
     if (in_mean_window(p, col[0][r]) && col[0][r] <= t_end + 1e-6 + 1e-8 * t_end)
@@ -1525,6 +1526,13 @@ PostReport make_products(const sph::Case &c, const fs::path &run_dir, const fs::
   x.frame.y_c = p.y_centreplane;
   x.frame.z_w = p.water_level;
   x.frame.lpp = p.lpp;
+  {
+    std::ostringstream m;
+    m << "heights z_p from " << (c.dimension == 3 ? "z" : "the second coordinate") << " = "
+      << p.water_level << " m (post.water_level"
+      << (c.open_boundary ? "; left out, it is open_boundary.water_level" : "") << ")";
+    x.say(m.str());
+  }
   const sph::StagingDir staging(post_dir, ".staging-");
   x.stage = staging.path();
   x.tmp = staging / ".work";

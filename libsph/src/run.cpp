@@ -270,9 +270,11 @@ private:
   double wall0_ = 0, cpu0_ = 0; // the series' times at the snapshot resumed from
 };
 
-/// Removes DIR/snap_K.h5 for every K >= `first` (never the input), and on a fresh run
-/// DIR/last_good.h5; what went is reported through opt.on_notice.
-void remove_later_snapshots(const RunOptions &opt, std::int64_t first) {
+/// DIR/snap_K.h5 for every K >= `first`, highest first: what an earlier run left past where this
+/// one starts. The input is never among them; a resume from a snapshot numbered past `first` (the
+/// case's snapshot_interval changed since the series was written) is refused.
+std::vector<std::pair<std::int64_t, fs::path>> later_snapshots(const RunOptions &opt,
+                                                               std::int64_t first) {
   std::vector<std::pair<std::int64_t, fs::path>> later;
   std::error_code ec;
   for (const auto &e : fs::directory_iterator(opt.out_dir, ec)) {
@@ -281,21 +283,49 @@ void remove_later_snapshots(const RunOptions &opt, std::int64_t first) {
         !std::all_of(n.begin() + 5, n.begin() + 11, [](char ch) { return ch >= '0' && ch <= '9'; }))
       continue;
     const std::int64_t k = std::stoll(n.substr(5, 6));
+    if (k < first)
+      continue;
     std::error_code same_ec; // the input exists (it has been read)
-    if (k >= first && !fs::equivalent(e.path(), opt.input, same_ec))
-      later.emplace_back(k, e.path());
+    if (fs::equivalent(e.path(), opt.input, same_ec)) {
+      // A run stopped at a t_end between two snapshot times wrote its end state as the next
+      // number, which the resumed run writes again at its own time.
+      if (k == first)
+        continue;
+      throw SnapshotError(e.path(), "resumed from snapshot " + std::to_string(k) +
+                                        ", but at its time the case's output.snapshot_interval "
+                                        "numbers the next one " +
+                                        std::to_string(first) +
+                                        ": the interval changed since the series was written "
+                                        "(resume with the interval it was written with)");
+    }
+    later.emplace_back(k, e.path());
   }
   if (ec)
     throw std::runtime_error(opt.out_dir.string() + ": cannot list the folder: " + ec.message());
   std::sort(later.rbegin(), later.rend());
+  return later;
+}
+
+/// Removes `later` (highest first) and, on a fresh run, DIR/last_good.h5; says what went through
+/// opt.on_notice. True if anything was removed.
+bool remove_later_snapshots(const RunOptions &opt,
+                            const std::vector<std::pair<std::int64_t, fs::path>> &later) {
   const fs::path good = opt.out_dir / "last_good.h5";
   const bool stale_good = !opt.resume && fs::exists(good);
+  auto remove = [](const fs::path &f) {
+    std::error_code ec;
+    if (!fs::remove(f, ec) && ec)
+      throw std::runtime_error(f.string() + ": cannot remove this file of an earlier run (" +
+                               ec.message() + "): a new series must not mix with it");
+  };
   for (const auto &[k, f] : later)
-    fs::remove(f);
+    remove(f);
   if (stale_good)
-    fs::remove(good);
-  if ((later.empty() && !stale_good) || !opt.on_notice)
-    return;
+    remove(good);
+  if (later.empty() && !stale_good)
+    return false;
+  if (!opt.on_notice)
+    return true;
   std::string what;
   if (!later.empty())
     what = std::to_string(later.size()) + (later.size() == 1 ? " snapshot (" : " snapshots (") +
@@ -306,6 +336,7 @@ void remove_later_snapshots(const RunOptions &opt, std::int64_t first) {
   opt.on_notice("removed " + what + " of an earlier run from " + opt.out_dir.string() +
                 (opt.resume ? ": they lie after the snapshot resumed from"
                             : ": a fresh run starts a new series"));
+  return true;
 }
 
 double process_cpu_s() {
@@ -358,13 +389,8 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   std::int64_t next_snap = opt.resume ? index_after(t0, snap_dt) : 0;
   std::int64_t next_mon = opt.resume ? index_after(t0, mon_dt) : 0;
 
-  // What an earlier run left past the point this one starts from is not this run's series:
-  // snapshots after the resume time (all of them on a fresh run, and its last_good.h5). They go
-  // once the input has been read and checked, so that a refused run leaves them as they were;
-  // the highest first, so that a kill part-way leaves a series that ends cleanly.
-  remove_later_snapshots(opt, next_snap);
-
-  // The XDMF series: existing snapshots up to the resume time, then new ones.
+  // The XDMF series: existing snapshots up to the resume time, then new ones. A kept snapshot
+  // later than the resume time means the numbering changed (another snapshot_interval).
   std::map<std::int64_t, XdmfEntry> series;
   if (opt.resume)
     for (std::int64_t k = 0; k < next_snap; ++k) {
@@ -372,8 +398,32 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
       if (!fs::exists(f))
         continue;
       const SnapshotMeta m = read_snapshot_meta(f);
+      if (m.time > t0 + 1e-9 * std::max(1.0, t0))
+        throw SnapshotError(f,
+                            "at t = " + std::to_string(m.time) +
+                                " s, after the snapshot resumed from (t = " + std::to_string(t0) +
+                                " s), yet numbered before it: the case's "
+                                "output.snapshot_interval changed since the series was written");
       series[k] = XdmfEntry{snapshot_name(k), m.time, read_snapshot_size(f), D};
     }
+  auto write_index = [&] {
+    std::vector<XdmfEntry> v;
+    for (auto &[kk, e] : series)
+      v.push_back(e);
+    write_xdmf(opt.out_dir / "snapshots.xdmf", v);
+  };
+
+  // What an earlier run left past the point this one starts from is not this run's series:
+  // snapshots after the resume time (all of them on a fresh run, and its last_good.h5). They go
+  // once the input has been read and checked, so that a refused run leaves them as they were;
+  // the highest first, so that a kill part-way leaves a series that ends cleanly. The index
+  // then lists what is left (none on a fresh run: no index until the first snapshot).
+  if (remove_later_snapshots(opt, later_snapshots(opt, next_snap))) {
+    if (series.empty())
+      fs::remove(opt.out_dir / "snapshots.xdmf");
+    else
+      write_index();
+  }
   Monitors<D> monitors(c, opt.out_dir / "monitors.csv", next_mon, mon_dt, opt.resume);
 
   RunLog run_log(opt.out_dir / "run_log.csv", t0, opt.resume);
@@ -394,10 +444,7 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
                    process_cpu_s() - cpu0);
     write_snapshot(opt.out_dir / snapshot_name(k), solver.particles(), out_meta);
     series[k] = XdmfEntry{snapshot_name(k), solver.time(), solver.particles().size(), D};
-    std::vector<XdmfEntry> v;
-    for (auto &[kk, e] : series)
-      v.push_back(e);
-    write_xdmf(opt.out_dir / "snapshots.xdmf", v);
+    write_index();
   };
   double last_report = -1e9;
   RunResult res;

@@ -29,14 +29,15 @@ namespace fs = std::filesystem;
 
 // ---- HDF5 plumbing ------------------------------------------------------------------------
 
+// A file whose close failed (a full disk) stays in HDF5's table, and HDF5 1.10's clean-up at
+// exit crashes on it (SIGSEGV in H5F__close_cb), which turned a clear error into exit status 139.
+// So no clean-up at exit: every file is closed where it is written or read. H5dont_atexit must
+// come before the library's first call: here, before main, so that a program's own HDF5 calls
+// (the tests craft files) cannot come first.
+[[maybe_unused]] const bool hdf5_no_atexit = H5dont_atexit() >= 0;
+
 /// Stops HDF5 from printing its error stack; errors are reported through SnapshotError.
 void silence_hdf5() {
-  // A file whose close failed (a full disk) stays in HDF5's table, and HDF5 1.10's clean-up at
-  // exit crashes on it (SIGSEGV in H5F__close_cb), which turned a clear error into exit status
-  // 139. So no clean-up at exit: every file is closed where it is written or read. This must
-  // come before the library's first call, which is the one below.
-  static const bool no_atexit = H5dont_atexit() >= 0;
-  (void)no_atexit;
   H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
 }
 

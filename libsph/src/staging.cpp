@@ -1,5 +1,6 @@
 #include "sph/staging.hpp"
 
+#include <fcntl.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -42,6 +43,12 @@ void StagingDir::commit(const std::vector<fs::path> &files) const {
   for (const fs::path &rel : files) {
     fs::create_directories((parent_ / rel).parent_path());
     fs::rename(dir_ / rel, parent_ / rel);
+  }
+  // The renames on disk before the tool reports success (a power cut keeps them).
+  const int fd = ::open(parent_.c_str(), O_RDONLY | O_DIRECTORY);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
   }
 }
 

@@ -400,6 +400,48 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
         << "snapshot " << k;
   const std::string x = rel::slurp(run / "snapshots.xdmf");
   EXPECT_EQ(x.find(sph::snapshot_name(6)), std::string::npos) << "the index lists a removed file";
+
+  // A resume that takes no step (to its own time) still leaves an index of what is there.
+  const auto none =
+      sph_run({"--resume", (run / sph::snapshot_name(2)).string(), "--t-end", "0.02"}, "none");
+  ASSERT_EQ(none.code, 0) << none.err;
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{3, 2}));
+  const std::string x2 = rel::slurp(run / "snapshots.xdmf");
+  EXPECT_NE(x2.find(sph::snapshot_name(2)), std::string::npos);
+  EXPECT_EQ(x2.find(sph::snapshot_name(3)), std::string::npos) << "the index lists a removed file";
+
+  // Stopped between two snapshot times (t = 0.105 s), the end state is snapshot 11; a resume
+  // from it writes snapshot 11 again at t = 0.11 s and goes on (its steps after 0.105 s are not
+  // the uninterrupted run's, which did not stop there).
+  ASSERT_EQ(sph_run({"--t-end", "0.105"}, "between").code, 0);
+  ASSERT_EQ(snapshots_on_disk(), (std::pair{12, 11}));
+  const auto on = sph_run({"--resume", "latest"}, "on");
+  ASSERT_EQ(on.code, 0) << on.err;
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot + 1, last_snapshot}));
+  for (int k = 0; k <= last_snapshot; ++k) {
+    if (k <= 10) {
+      EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
+          << "snapshot " << k;
+    }
+    EXPECT_NEAR(sph::read_snapshot_meta(run / sph::snapshot_name(k)).time, 0.01 * k, 1e-12) << k;
+  }
+
+  // The case's snapshot interval changed since the series was written: snapshot 5 (t = 0.05 s)
+  // would be number 3 of the new numbering. Refused, and nothing removed.
+  const fs::path other = tmp / "other_interval.toml";
+  std::string text = case_text;
+  text.replace(text.find("snapshot_interval = 0.01"), 24, "snapshot_interval = 0.02");
+  rel::spit(other, text);
+  const auto changed = rel::run_tool("sph-run",
+                                     {other.string(), "--out", run.string(), "--resume",
+                                      (run / sph::snapshot_name(5)).string(), "--quiet"},
+                                     tmp.path(), "changed");
+  EXPECT_EQ(changed.code, 1);
+  EXPECT_NE(changed.err.find("snap_000005.h5': resumed from snapshot 5, but at its time the "
+                             "case's output.snapshot_interval numbers the next one 3"),
+            std::string::npos)
+      << changed.err;
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot + 1, last_snapshot}));
 }
 
 } // namespace

@@ -398,7 +398,7 @@ TEST(StagingDir, CommitsOrLeavesTheParentAsItWas) {
   };
   write(dir / "a.txt", "earlier");
   const fs::path dead = dir / ".t-2147483647"; // beyond any pid_max
-  const fs::path live = dir / (".t-" + std::to_string(::getppid()));
+  const fs::path live = dir / ".t-1";          // init, always there
   fs::create_directories(dead);
   fs::create_directories(live);
   {
