@@ -81,7 +81,10 @@ std::vector<std::string> MeshCheck::lines() const {
                 (deck_capped ? ", deck capped (" + n(deck_cap_faces) + " faces)" : std::string()));
   l.push_back("self-intersections: " + n(self_intersections));
   l.push_back(std::string("normals: ") +
-              (reoriented ? "pointed inward, re-oriented outward" : "outward"));
+              (!reoriented      ? std::string("outward")
+               : components > 1 ? n(reoriented_components) + " of " + n(components) +
+                                      " parts pointed inward, re-oriented outward"
+                                : std::string("pointed inward, re-oriented outward")));
   l.push_back("components: " + n(components));
   l.push_back("closed mesh: " + n(vertices) + " vertices, " + n(faces) + " triangles, volume " +
               fmt(volume) + " m^3, area " + fmt(area) + " m^2");

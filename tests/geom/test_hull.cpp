@@ -2,6 +2,7 @@
 // trim rotation on known points, the safe repairs, and bad meshes through the kcs-prep binary.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -275,6 +276,39 @@ TEST(HullRepair, WeldsFillsASmallHoleAndTurnsOutward) {
   EXPECT_EQ(m.faces.size(), 12u);
   EXPECT_NEAR(r.volume, 6.0, 1e-12);
   EXPECT_NEAR(closed_volume(m), 6.0, 1e-12);
+}
+
+// A mesh of two parts, the smaller one pointing inward (exported on its own, say): each part is
+// turned on its own. PMP::is_outward_oriented looked only at the part with the lowest x, which
+// let the second stay inward, subtracting its volume.
+TEST(HullRepair, EveryPartIsTurnedOutward) {
+  TriMesh m = box({0, 0, 0}, {1, 1, 1});
+  const TriMesh small = box({2, 0, 0}, {2.5, 0.5, 0.5});
+  const auto n = std::uint32_t(m.vertices.size());
+  m.vertices.insert(m.vertices.end(), small.vertices.begin(), small.vertices.end());
+  for (const auto &f : small.faces)
+    m.faces.push_back({n + f[2], n + f[1], n + f[0]}); // inward
+  geom::MeshCheck r;
+  const TriMesh out = geom::check_and_repair(m, {}, "two_parts.stl", &r);
+  EXPECT_EQ(r.components, 2u);
+  EXPECT_EQ(r.reoriented_components, 1u);
+  EXPECT_TRUE(r.reoriented);
+  EXPECT_NEAR(r.volume, 1.125, 1e-12);
+  EXPECT_NEAR(closed_volume(out), 1.125, 1e-12);
+  const auto lines = r.lines();
+  EXPECT_NE(std::find(lines.begin(), lines.end(),
+                      "normals: 1 of 2 parts pointed inward, re-oriented outward"),
+            lines.end());
+  // A part inside another bounds a cavity: it points into it, whichever way it came.
+  TriMesh hollow = box({0, 0, 0}, {1, 1, 1});
+  const TriMesh inner = box({0.25, 0.25, 0.25}, {0.75, 0.75, 0.75});
+  hollow.vertices.insert(hollow.vertices.end(), inner.vertices.begin(), inner.vertices.end());
+  for (const auto &f : inner.faces)
+    hollow.faces.push_back({n + f[0], n + f[1], n + f[2]}); // outward, as a part of its own
+  geom::MeshCheck rh;
+  const TriMesh h = geom::check_and_repair(hollow, {}, "hollow.stl", &rh);
+  EXPECT_EQ(rh.reoriented_components, 1u);
+  EXPECT_NEAR(closed_volume(h), 1.0 - 0.125, 1e-12);
 }
 
 TEST(HullRepair, CapsAnOpenDeck) {

@@ -54,8 +54,9 @@ struct MeshCheck {
   std::size_t holes_filled = 0, hole_fill_faces = 0;
   bool deck_capped = false;
   std::size_t deck_cap_faces = 0;
-  std::size_t self_intersections = 0; // pairs of intersecting faces
-  bool reoriented = false;            // all faces turned to point outward
+  std::size_t self_intersections = 0;    // pairs of intersecting faces
+  bool reoriented = false;               // some part's faces turned to point outward
+  std::size_t reoriented_components = 0; // the parts turned
   std::size_t components = 0;
   std::size_t vertices = 0, faces = 0; // after the repairs
   double volume = 0, area = 0;         // of the closed mesh [m^3], [m^2]
