@@ -283,33 +283,33 @@ TriMesh check_and_repair(const TriMesh &in, const RepairOptions &opt, const std:
          " pairs of faces intersect (one at " + at({p.x(), p.y(), p.z()}) + ")");
   }
 
-  // 8. Outward normals, part by part. PMP::is_outward_oriented looks only at the part that
-  // holds the extreme vertex, so a second part exported on its own (a rudder, a bulb) could
-  // point inward unseen. orient_to_bound_a_volume turns every part so that the whole bounds a
-  // volume (a part nested inside another bounds a cavity, and points into it).
+  // 8. Outward normals, part by part: each closed part (the hull, a rudder or a bulb exported on
+  // its own) is a solid, turned outward if its signed volume is negative. PMP::is_outward_oriented
+  // looks only at the part that holds the extreme vertex, so a second part could stay inward;
+  // PMP::orient_to_bound_a_volume, which would make a nested part a cavity, crashed (SIGSEGV in
+  // volume_connected_components) on a fuzzed box with a vertex moved by 1e-37.
+  mesh.collect_garbage(); // the repairs above leave removed elements; faces indexed 0..n-1
   auto fcc = mesh.add_property_map<Mesh::Face_index, std::size_t>("f:cc", 0).first;
   r.components = PMP::connected_components(mesh, fcc);
-  auto part_volumes = [&] { // signed, by the divergence theorem
-    std::vector<double> v(r.components, 0.0);
-    for (auto f : CGAL::faces(mesh)) {
-      std::array<K::Point_3, 3> p;
-      int k = 0;
-      for (auto u : vertices_around_face(mesh.halfedge(f), mesh))
-        if (k < 3)
-          p[k++] = mesh.point(u);
-      v[fcc[f]] +=
-          CGAL::to_double(CGAL::scalar_product(
-              p[0] - CGAL::ORIGIN, CGAL::cross_product(p[1] - CGAL::ORIGIN, p[2] - CGAL::ORIGIN))) /
-          6.0;
-    }
-    return v;
-  };
-  const std::vector<double> before = part_volumes();
-  PMP::orient_to_bound_a_volume(mesh);
-  const std::vector<double> after = part_volumes();
-  for (std::size_t c = 0; c < r.components; ++c)
-    if ((before[c] < 0) != (after[c] < 0))
-      ++r.reoriented_components;
+  std::vector<double> part_volume(r.components, 0.0); // by the divergence theorem
+  for (auto f : CGAL::faces(mesh)) {
+    std::array<K::Vector_3, 3> p;
+    int k = 0;
+    for (auto u : vertices_around_face(mesh.halfedge(f), mesh))
+      if (k < 3)
+        p[k++] = mesh.point(u) - CGAL::ORIGIN;
+    part_volume[fcc[f]] += CGAL::scalar_product(p[0], CGAL::cross_product(p[1], p[2])) / 6.0;
+  }
+  for (std::size_t c = 0; c < r.components; ++c) {
+    if (!(part_volume[c] < 0))
+      continue;
+    std::vector<Mesh::Face_index> part;
+    for (auto f : CGAL::faces(mesh))
+      if (fcc[f] == c)
+        part.push_back(f);
+    PMP::reverse_face_orientations(part, mesh);
+    ++r.reoriented_components;
+  }
   r.reoriented = r.reoriented_components > 0;
   r.volume = PMP::volume(mesh);
   r.area = PMP::area(mesh);
