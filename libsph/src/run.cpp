@@ -306,12 +306,25 @@ std::vector<std::pair<std::int64_t, fs::path>> later_snapshots(const RunOptions 
   return later;
 }
 
-/// Removes `later` (highest first) and, on a fresh run, DIR/last_good.h5; says what went through
+/// Removes `later` (highest first) and a stale DIR/last_good.h5; says what went through
 /// opt.on_notice. True if anything was removed.
 bool remove_later_snapshots(const RunOptions &opt,
-                            const std::vector<std::pair<std::int64_t, fs::path>> &later) {
+                            const std::vector<std::pair<std::int64_t, fs::path>> &later,
+                            double t0) {
+  // last_good.h5 (a blow-up's last state) is stale on a fresh run, and on a resume from an
+  // earlier state it belongs to the branch given up; one that cannot be read is left alone.
   const fs::path good = opt.out_dir / "last_good.h5";
-  const bool stale_good = !opt.resume && fs::exists(good);
+  bool stale_good = false;
+  std::error_code same_ec;
+  if (fs::exists(good) && !fs::equivalent(good, opt.input, same_ec)) {
+    if (!opt.resume)
+      stale_good = true;
+    else
+      try {
+        stale_good = read_snapshot_meta(good).time > t0 + 1e-9 * std::max(1.0, t0);
+      } catch (const SnapshotError &) {
+      }
+  }
   auto remove = [](const fs::path &f) {
     std::error_code ec;
     if (!fs::remove(f, ec) && ec)
@@ -418,7 +431,7 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   // once the input has been read and checked, so that a refused run leaves them as they were;
   // the highest first, so that a kill part-way leaves a series that ends cleanly. The index
   // then lists what is left (none on a fresh run: no index until the first snapshot).
-  if (remove_later_snapshots(opt, later_snapshots(opt, next_snap))) {
+  if (remove_later_snapshots(opt, later_snapshots(opt, next_snap), t0)) {
     if (series.empty())
       fs::remove(opt.out_dir / "snapshots.xdmf");
     else

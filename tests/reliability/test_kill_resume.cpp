@@ -373,11 +373,15 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot + 1, last_snapshot}));
   rel::spit(run / "particles.h5", particles);
 
-  // Resumed from snapshot 5 to t = 0.1 s: 6 to 20 go, 6 to 10 come back with the same bits.
+  // Resumed from snapshot 5 to t = 0.1 s: 6 to 20 go, and a last_good.h5 of the branch given up
+  // (t = 0.15 s); 6 to 10 come back with the same bits.
+  fs::copy_file(run / sph::snapshot_name(15), run / "last_good.h5");
   const auto mid =
       sph_run({"--resume", (run / sph::snapshot_name(5)).string(), "--t-end", "0.1"}, "mid");
   ASSERT_EQ(mid.code, 0) << mid.err;
-  EXPECT_NE(mid.out.find("removed 15 snapshots (snap_000006.h5 to snap_000020.h5)"),
+  EXPECT_FALSE(fs::exists(run / "last_good.h5"));
+  EXPECT_NE(mid.out.find("removed 15 snapshots (snap_000006.h5 to snap_000020.h5) and "
+                         "last_good.h5"),
             std::string::npos)
       << mid.out;
   EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot / 2 + 1, last_snapshot / 2}));
@@ -401,7 +405,9 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   const std::string x = rel::slurp(run / "snapshots.xdmf");
   EXPECT_EQ(x.find(sph::snapshot_name(6)), std::string::npos) << "the index lists a removed file";
 
-  // A resume that takes no step (to its own time) still leaves an index of what is there.
+  // A resume that takes no step (to its own time) still leaves an index of what is there; a
+  // last_good.h5 from before the snapshot resumed from stays.
+  fs::copy_file(run / sph::snapshot_name(1), run / "last_good.h5");
   const auto none =
       sph_run({"--resume", (run / sph::snapshot_name(2)).string(), "--t-end", "0.02"}, "none");
   ASSERT_EQ(none.code, 0) << none.err;
@@ -409,6 +415,8 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   const std::string x2 = rel::slurp(run / "snapshots.xdmf");
   EXPECT_NE(x2.find(sph::snapshot_name(2)), std::string::npos);
   EXPECT_EQ(x2.find(sph::snapshot_name(3)), std::string::npos) << "the index lists a removed file";
+  EXPECT_TRUE(fs::exists(run / "last_good.h5"));
+  fs::remove(run / "last_good.h5");
 
   // Stopped between two snapshot times (t = 0.105 s), the end state is snapshot 11; a resume
   // from it writes snapshot 11 again at t = 0.11 s and goes on (its steps after 0.105 s are not
