@@ -7,7 +7,6 @@
 #include <cstdlib>
 #include <exception>
 #include <filesystem>
-#include <regex>
 #include <string>
 
 #include "cli.hpp"
@@ -59,14 +58,15 @@ int main(int argc, char **argv) {
       std::string r = args.options.at("--resume");
       opt.resume = true;
       if (r == "latest") {
-        const std::regex re("snap_([0-9]{6})\\.h5");
         fs::path best;
+        std::int64_t best_k = -1;
         if (fs::is_directory(args.out))
-          for (auto &e : fs::directory_iterator(args.out)) {
-            const std::string n = e.path().filename().string();
-            if (std::regex_match(n, re) && (best.empty() || n > best.filename().string()))
+          for (auto &e : fs::directory_iterator(args.out))
+            if (const auto k = sph::snapshot_index(e.path().filename().string());
+                k && *k > best_k) {
+              best_k = *k;
               best = e.path();
-          }
+            }
         if (best.empty()) {
           std::fprintf(stderr, "sph-run: no snapshot to resume from in %s\n", args.out.c_str());
           return 1;

@@ -36,6 +36,13 @@ std::string snapshot_name(std::int64_t k) {
   return buf;
 }
 
+std::optional<std::int64_t> snapshot_index(const std::string &n) {
+  if (n.size() != 14 || n.compare(0, 5, "snap_") != 0 || n.compare(11, 3, ".h5") != 0 ||
+      !std::all_of(n.begin() + 5, n.begin() + 11, [](char ch) { return ch >= '0' && ch <= '9'; }))
+    return std::nullopt;
+  return std::stoll(n.substr(5, 6));
+}
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -278,13 +285,10 @@ std::vector<std::pair<std::int64_t, fs::path>> later_snapshots(const RunOptions 
   std::vector<std::pair<std::int64_t, fs::path>> later;
   std::error_code ec;
   for (const auto &e : fs::directory_iterator(opt.out_dir, ec)) {
-    const std::string n = e.path().filename().string();
-    if (n.size() != 14 || n.compare(0, 5, "snap_") != 0 || n.compare(11, 3, ".h5") != 0 ||
-        !std::all_of(n.begin() + 5, n.begin() + 11, [](char ch) { return ch >= '0' && ch <= '9'; }))
+    const auto index = snapshot_index(e.path().filename().string());
+    if (!index || *index < first)
       continue;
-    const std::int64_t k = std::stoll(n.substr(5, 6));
-    if (k < first)
-      continue;
+    const std::int64_t k = *index;
     std::error_code same_ec; // the input exists (it has been read)
     if (fs::equivalent(e.path(), opt.input, same_ec)) {
       // A run stopped at a t_end between two snapshot times wrote its end state as the next

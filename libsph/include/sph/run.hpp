@@ -60,5 +60,7 @@ std::optional<RunLogRow> parse_run_log_row(const std::string &line);
 
 /// Name of the k-th snapshot file.
 std::string snapshot_name(std::int64_t k);
+/// k of a snapshot file name (snap_NNNNNN.h5); nullopt for any other name.
+std::optional<std::int64_t> snapshot_index(const std::string &filename);
 
 } // namespace sph
