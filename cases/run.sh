@@ -10,8 +10,14 @@ case_file=$1
 out=$2
 shift 2
 bin=${SPH_BIN:-$(dirname "$0")/../build/bin}
+# The pipeline run again fills the tank again, so the run starts a new series (--overwrite)
+# unless it is told to go on with --resume.
+fresh=(--overwrite)
+for a in "$@"; do
+  [ "$a" = --resume ] && fresh=()
+done
 "$bin/kcs-prep" "$case_file" --out "$out"
-"$bin/sph-run" "$case_file" --out "$out" "$@"
+"$bin/sph-run" "$case_file" --out "$out" "${fresh[@]}" "$@"
 "$bin/sph-post" "$case_file" --out "$out"
 echo
 echo "ParaView: open $out/snapshots.xdmf (raw particles over time) and the products in $out/post/"

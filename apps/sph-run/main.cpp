@@ -23,8 +23,12 @@ int main(int argc, char **argv) {
       {{"--resume SNAPSHOT", "continue from this snapshot ('latest': the last one in DIR)"},
        {"--threads N", "OpenMP threads (default: case numerics.threads, else all cores)"},
        {"--t-end T", "run to T seconds instead of the case's numerics.t_end (with --resume: on)"}},
-      {{"--quiet", "no progress line"}}};
+      {{"--quiet", "no progress line"},
+       {"--overwrite", "start a new series in DIR, removing the snapshots of an earlier run there "
+                       "(without it a fresh run into such a folder is refused)"}}};
   const cli::Args args = cli::parse(argc, argv, spec);
+  cli::refuse_with(args, spec, "--overwrite", {"--resume"},
+                   "a resumed run keeps the series up to the snapshot it starts from");
   try {
     sph::Case c = sph::read_case(args.case_file);
     if (args.options.count("--t-end")) {
@@ -54,6 +58,7 @@ int main(int argc, char **argv) {
     sph::RunOptions opt;
     opt.out_dir = args.out;
     opt.input = fs::path(args.out) / "particles.h5";
+    opt.keep_earlier_series = args.flags.count("--overwrite") == 0;
     if (args.options.count("--resume")) {
       std::string r = args.options.at("--resume");
       opt.resume = true;

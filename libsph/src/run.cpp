@@ -356,6 +356,46 @@ bool remove_later_snapshots(const RunOptions &opt,
   return true;
 }
 
+/// Removes what killed writes of sph-run left in DIR: `snap_NNNNNN.h5.tmp` and the logs' `.tmp`
+/// files are never whole (a write renames its file into place only once it is), and the next
+/// write of that name would start them again.
+void remove_killed_writes(const RunOptions &opt) {
+  std::vector<fs::path> left;
+  std::error_code ec;
+  for (const auto &e : fs::directory_iterator(opt.out_dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() <= 4 || name.compare(name.size() - 4, 4, ".tmp") != 0)
+      continue;
+    const std::string base = name.substr(0, name.size() - 4);
+    if (snapshot_index(base) || base == "monitors.csv" || base == "run_log.csv" ||
+        base == "snapshots.xdmf" || base == "last_good.h5")
+      left.push_back(e.path());
+  }
+  for (const fs::path &f : left)
+    fs::remove(f, ec); // best effort: a leftover that stays is harmless
+}
+
+/// A fresh run refused (RunOptions::keep_earlier_series) because DIR holds an earlier series
+/// that went past its first snapshot: continuing it or giving it up is the user's choice.
+void refuse_over_earlier_series(const RunOptions &opt,
+                                const std::vector<std::pair<std::int64_t, fs::path>> &later) {
+  if (opt.resume || !opt.keep_earlier_series || later.empty() || later.front().first < 1)
+    return; // nothing, or only a t = 0 state (which a fresh run writes again), would be lost
+  std::string reach;
+  try {
+    reach = ", to t = " + std::to_string(read_snapshot_meta(later.front().second).time) + " s";
+  } catch (const std::exception &) { // a broken one still counts; its time is not said
+  }
+  const bool one = later.size() == 1;
+  throw std::runtime_error(
+      opt.out_dir.string() + " holds " + std::to_string(later.size()) +
+      (one ? " snapshot" : " snapshots") + " of an earlier run (" +
+      (one ? "" : later.back().second.filename().string() + " to ") +
+      later.front().second.filename().string() + reach +
+      "): a fresh run would remove them. Continue that run with --resume latest, or start a new "
+      "series with --overwrite (it removes them), or give another --out folder");
+}
+
 double process_cpu_s() {
   timespec ts{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
@@ -435,7 +475,10 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
   // once the input has been read and checked, so that a refused run leaves them as they were;
   // the highest first, so that a kill part-way leaves a series that ends cleanly. The index
   // then lists what is left (none on a fresh run: no index until the first snapshot).
-  if (remove_later_snapshots(opt, later_snapshots(opt, next_snap), t0)) {
+  const auto later = later_snapshots(opt, next_snap);
+  refuse_over_earlier_series(opt, later);
+  remove_killed_writes(opt);
+  if (remove_later_snapshots(opt, later, t0)) {
     if (series.empty())
       fs::remove(opt.out_dir / "snapshots.xdmf");
     else

@@ -342,8 +342,9 @@ TEST(KillResume, TEndStopsEarlyAndAResumeGoesOnBitwise) {
 }
 
 // An earlier, longer run's snapshots are not part of a new series: sph-post reads every
-// snap_*.h5 in the folder. A fresh run removes them (and a stale last_good.h5), a run resumed from
-// an earlier snapshot removes the ones after it, and a refused run removes nothing.
+// snap_*.h5 in the folder. A fresh run is refused over them unless told --overwrite, and then
+// removes them (and a stale last_good.h5); a run resumed from an earlier snapshot removes the
+// ones after it, and a refused run removes nothing.
 TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   rel::TempDir tmp;
   Runs r;
@@ -389,9 +390,34 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
     EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
         << "snapshot " << k;
 
-  // A fresh run to t = 0.05 s: snapshots 6 to 10 and the stale last_good.h5 go.
+  // A fresh run into the folder without --overwrite is refused before it writes anything: the
+  // earlier series (here to t = 0.1 s) is the user's to go on with or give up. The message says
+  // how.
   fs::copy_file(run / sph::snapshot_name(3), run / "last_good.h5");
-  const auto fresh = sph_run({"--t-end", "0.05"}, "fresh");
+  rel::spit(run / "snap_000011.h5.tmp", "a write cut short by a kill");
+  const std::string monitors = rel::slurp(run / "monitors.csv"),
+                    costs = rel::slurp(run / "run_log.csv");
+  const auto kept = sph_run({"--t-end", "0.05"}, "kept");
+  EXPECT_EQ(kept.code, 1);
+  EXPECT_NE(kept.err.find(run.string() + " holds 11 snapshots of an earlier run (snap_000000.h5 "
+                                         "to snap_000010.h5, to t = 0.100000 s): a fresh run "
+                                         "would remove them. Continue that run with --resume "
+                                         "latest, or start a new series with --overwrite"),
+            std::string::npos)
+      << kept.err;
+  EXPECT_EQ(snapshots_on_disk(), (std::pair{last_snapshot / 2 + 1, last_snapshot / 2}));
+  EXPECT_TRUE(fs::exists(run / "last_good.h5"));
+  EXPECT_TRUE(fs::exists(run / "snap_000011.h5.tmp"));
+  EXPECT_EQ(rel::slurp(run / "monitors.csv"), monitors);
+  EXPECT_EQ(rel::slurp(run / "run_log.csv"), costs);
+  const auto both = sph_run({"--overwrite", "--resume", "latest"}, "both");
+  EXPECT_EQ(both.code, 2);
+  EXPECT_NE(both.err.find("--overwrite and --resume do not go together"), std::string::npos)
+      << both.err;
+
+  // With --overwrite, a fresh run to t = 0.05 s: snapshots 6 to 10, the stale last_good.h5 and
+  // the killed write's leftover go.
+  const auto fresh = sph_run({"--overwrite", "--t-end", "0.05"}, "fresh");
   ASSERT_EQ(fresh.code, 0) << fresh.err;
   EXPECT_NE(fresh.out.find("removed 11 snapshots (snap_000000.h5 to snap_000010.h5) and "
                            "last_good.h5"),
@@ -399,6 +425,7 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
       << fresh.out;
   EXPECT_EQ(snapshots_on_disk(), (std::pair{6, 5}));
   EXPECT_FALSE(fs::exists(run / "last_good.h5"));
+  EXPECT_FALSE(fs::exists(run / "snap_000011.h5.tmp"));
   for (int k = 0; k <= 5; ++k)
     EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
         << "snapshot " << k;
@@ -421,7 +448,7 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   // Stopped between two snapshot times (t = 0.105 s), the end state is snapshot 11; a resume
   // from it writes snapshot 11 again at t = 0.11 s and goes on (its steps after 0.105 s are not
   // the uninterrupted run's, which did not stop there).
-  ASSERT_EQ(sph_run({"--t-end", "0.105"}, "between").code, 0);
+  ASSERT_EQ(sph_run({"--overwrite", "--t-end", "0.105"}, "between").code, 0);
   ASSERT_EQ(snapshots_on_disk(), (std::pair{12, 11}));
   const auto on = sph_run({"--resume", "latest"}, "on");
   ASSERT_EQ(on.code, 0) << on.err;

@@ -25,6 +25,9 @@ struct RunOptions {
   std::filesystem::path out_dir; // where snapshots and logs go
   std::filesystem::path input;   // particles.h5 from kcs-prep, or a snapshot (resume)
   bool resume = false;           // continue the series from `input`
+  // A fresh run into a folder whose earlier series went past its first snapshot is refused
+  // (sph-run without --overwrite) instead of removing that series.
+  bool keep_earlier_series = false;
   std::function<void(const Progress &)> on_progress; // called about every progress_interval_s
   double progress_interval_s = 1.0;
   std::function<void(const std::string &)> on_notice; // told what the run removed, if anything
