@@ -383,7 +383,9 @@ void refuse_over_earlier_series(const RunOptions &opt,
     return; // nothing, or only a t = 0 state (which a fresh run writes again), would be lost
   std::string reach;
   try {
-    reach = ", to t = " + std::to_string(read_snapshot_meta(later.front().second).time) + " s";
+    char t[32];
+    std::snprintf(t, sizeof t, "%.6g", read_snapshot_meta(later.front().second).time);
+    reach = std::string(", to t = ") + t + " s";
   } catch (const std::exception &) { // a broken one still counts; its time is not said
   }
   const bool one = later.size() == 1;
@@ -391,9 +393,11 @@ void refuse_over_earlier_series(const RunOptions &opt,
       opt.out_dir.string() + " holds " + std::to_string(later.size()) +
       (one ? " snapshot" : " snapshots") + " of an earlier run (" +
       (one ? "" : later.back().second.filename().string() + " to ") +
-      later.front().second.filename().string() + reach +
-      "): a fresh run would remove them. Continue that run with --resume latest, or start a new "
-      "series with --overwrite (it removes them), or give another --out folder");
+      later.front().second.filename().string() + reach + "): a fresh run would remove " +
+      (one ? "it" : "them") +
+      ". Continue that run with --resume latest, or start a new series with --overwrite (which "
+      "removes " +
+      (one ? "it" : "them") + "), or give another --out folder");
 }
 
 double process_cpu_s() {

@@ -400,7 +400,7 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   const auto kept = sph_run({"--t-end", "0.05"}, "kept");
   EXPECT_EQ(kept.code, 1);
   EXPECT_NE(kept.err.find(run.string() + " holds 11 snapshots of an earlier run (snap_000000.h5 "
-                                         "to snap_000010.h5, to t = 0.100000 s): a fresh run "
+                                         "to snap_000010.h5, to t = 0.1 s): a fresh run "
                                          "would remove them. Continue that run with --resume "
                                          "latest, or start a new series with --overwrite"),
             std::string::npos)
