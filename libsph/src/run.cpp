@@ -63,7 +63,7 @@ std::vector<std::pair<std::uint8_t, std::string>> bodies(const Case &c) {
 /// a kill leaves the old file or the new one, never a half), and opens it for appending rows.
 std::ofstream rewrite_log(const fs::path &file, const std::string &header,
                           const std::string &kept) {
-  const fs::path tmp = file.string() + ".tmp";
+  const fs::path tmp = tmp_name(file);
   {
     std::ofstream out(tmp, std::ios::trunc);
     out << header << "\n" << kept;
@@ -310,6 +310,16 @@ std::vector<std::pair<std::int64_t, fs::path>> later_snapshots(const RunOptions 
   return later;
 }
 
+/// "N snapshot(s)" and "snap_A.h5 to snap_B.h5" (or the one name) for `later` (highest first, not
+/// empty): how the refusal and the removal name an earlier series.
+std::string snapshot_count(std::size_t n) {
+  return std::to_string(n) + (n == 1 ? " snapshot" : " snapshots");
+}
+std::string series_range(const std::vector<std::pair<std::int64_t, fs::path>> &later) {
+  return (later.size() == 1 ? "" : later.back().second.filename().string() + " to ") +
+         later.front().second.filename().string();
+}
+
 /// Removes `later` (highest first) and a stale DIR/last_good.h5; says what went through
 /// opt.on_notice. True if anything was removed.
 bool remove_later_snapshots(const RunOptions &opt,
@@ -345,9 +355,7 @@ bool remove_later_snapshots(const RunOptions &opt,
     return true;
   std::string what;
   if (!later.empty())
-    what = std::to_string(later.size()) + (later.size() == 1 ? " snapshot (" : " snapshots (") +
-           later.back().second.filename().string() +
-           (later.size() == 1 ? "" : " to " + later.front().second.filename().string()) + ")";
+    what = snapshot_count(later.size()) + " (" + series_range(later) + ")";
   if (stale_good)
     what += what.empty() ? "last_good.h5" : " and last_good.h5";
   opt.on_notice("removed " + what + " of an earlier run from " + opt.out_dir.string() +
@@ -363,13 +371,14 @@ void remove_killed_writes(const RunOptions &opt) {
   std::vector<fs::path> left;
   std::error_code ec;
   for (const auto &e : fs::directory_iterator(opt.out_dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.size() <= 4 || name.compare(name.size() - 4, 4, ".tmp") != 0)
+    const fs::path &f = e.path();
+    const fs::path written = f.parent_path() / f.stem(); // the name a write was for, if any
+    if (tmp_name(written) != f)
       continue;
-    const std::string base = name.substr(0, name.size() - 4);
+    const std::string base = written.filename().string();
     if (snapshot_index(base) || base == "monitors.csv" || base == "run_log.csv" ||
         base == "snapshots.xdmf" || base == "last_good.h5")
-      left.push_back(e.path());
+      left.push_back(f);
   }
   for (const fs::path &f : left)
     fs::remove(f, ec); // best effort: a leftover that stays is harmless
@@ -390,11 +399,8 @@ void refuse_over_earlier_series(const RunOptions &opt,
   }
   const bool one = later.size() == 1;
   throw std::runtime_error(
-      opt.out_dir.string() + " holds " + std::to_string(later.size()) +
-      (one ? " snapshot" : " snapshots") + " of an earlier run (" +
-      (one ? "" : later.back().second.filename().string() + " to ") +
-      later.front().second.filename().string() + reach + "): a fresh run would remove " +
-      (one ? "it" : "them") +
+      opt.out_dir.string() + " holds " + snapshot_count(later.size()) + " of an earlier run (" +
+      series_range(later) + reach + "): a fresh run would remove " + (one ? "it" : "them") +
       ". Continue that run with --resume latest, or start a new series with --overwrite (which "
       "removes " +
       (one ? "it" : "them") + "), or give another --out folder");

@@ -23,6 +23,12 @@ namespace sph {
 SnapshotError::SnapshotError(const std::filesystem::path &file, const std::string &problem)
     : std::runtime_error("snapshot '" + file.string() + "': " + problem), file_(file) {}
 
+std::filesystem::path tmp_name(const std::filesystem::path &file) {
+  std::filesystem::path t = file;
+  t += ".tmp";
+  return t;
+}
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -287,12 +293,6 @@ void sync_path(const Ctx &c, const fs::path &p, bool directory) {
   if (r != 0 && !directory)
     c.fail("cannot sync '" + p.string() +
            "': " + std::error_code(err, std::generic_category()).message());
-}
-
-fs::path tmp_name(const fs::path &file) {
-  fs::path t = file;
-  t += ".tmp";
-  return t;
 }
 
 /// Runs write(tmp) and renames tmp onto file; on any failure removes tmp and throws.

@@ -395,6 +395,8 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   // how.
   fs::copy_file(run / sph::snapshot_name(3), run / "last_good.h5");
   rel::spit(run / "snap_000011.h5.tmp", "a write cut short by a kill");
+  rel::spit(run / "run_log.csv.tmp", "a log rewrite cut short by a kill");
+  rel::spit(run / "notes.txt.tmp", "not sph-run's: it stays"); // only sph-run's own names go
   const std::string monitors = rel::slurp(run / "monitors.csv"),
                     costs = rel::slurp(run / "run_log.csv");
   const auto kept = sph_run({"--t-end", "0.05"}, "kept");
@@ -426,6 +428,9 @@ TEST(KillResume, SnapshotsPastWhereARunStartsAreRemovedOnceItsInputIsGood) {
   EXPECT_EQ(snapshots_on_disk(), (std::pair{6, 5}));
   EXPECT_FALSE(fs::exists(run / "last_good.h5"));
   EXPECT_FALSE(fs::exists(run / "snap_000011.h5.tmp"));
+  EXPECT_FALSE(fs::exists(run / "run_log.csv.tmp"));
+  EXPECT_EQ(rel::slurp(run / "notes.txt.tmp"), "not sph-run's: it stays");
+  fs::remove(run / "notes.txt.tmp");
   for (int k = 0; k <= 5; ++k)
     EXPECT_TRUE(rel::same_snapshot<2>(run / sph::snapshot_name(k), ref / sph::snapshot_name(k)))
         << "snapshot " << k;

@@ -64,6 +64,10 @@ struct SnapshotMeta {
 /// The value of the root attribute `format`.
 inline constexpr const char *snapshot_format = "kcs-sph snapshot 1";
 
+/// "<file>.tmp": the name every crash-safe write of sph-run (snapshots, XDMF index, logs) writes
+/// under before it renames the whole file into place.
+std::filesystem::path tmp_name(const std::filesystem::path &file);
+
 /// Writes the state fields of `ps` and `meta` to `file` (atomically, via "<file>.tmp").
 template <int D>
 void write_snapshot(const std::filesystem::path &file, const ParticleStore<D> &ps,
