@@ -406,6 +406,50 @@ void refuse_over_earlier_series(const RunOptions &opt,
       (one ? "it" : "them") + "), or give another --out folder");
 }
 
+/// The hull's distance field and the fill must be of one kcs-prep run. Every hull ghost lies
+/// inside the hull by the field, or at most dx/2 outside where the solid is thinner than the
+/// lattice (0.495 dx at most in the KCS fills). A field of another fill (another trim, sinkage
+/// or place of the hull) leaves ghosts further out, and the wall guard would then hold the fluid
+/// off a wall that is not there.
+void check_hull_field(const ParticleStore<3> &ps, const SolidDistance &field, double dx,
+                      const fs::path &field_file, const fs::path &input) {
+  std::size_t ghosts = 0, outside = 0, off_field = 0;
+  double worst = 0;
+  for (std::size_t i = 0; i < ps.size(); ++i) {
+    if (ps.kind[i] != static_cast<std::uint8_t>(Kind::ghost) || ps.body[i] != field.body)
+      continue;
+    ++ghosts;
+    double v = 0;
+    if (!field.value({ps.pos[0][i], ps.pos[1][i], ps.pos[2][i]}, v))
+      ++off_field;
+    else if (v > dx) {
+      ++outside;
+      worst = std::max(worst, v);
+    }
+  }
+  if (ghosts == 0)
+    throw SnapshotError(field_file, "a distance field for body " + std::to_string(field.body) +
+                                        ", but " + input.string() +
+                                        " holds no ghost particle of that body: the two files "
+                                        "are not of one fill (kcs-prep writes both; run it again)");
+  if (outside + off_field == 0)
+    return;
+  std::string where;
+  if (outside > 0) {
+    char far[32];
+    std::snprintf(far, sizeof far, "%.3g", worst / dx);
+    where = std::to_string(outside) + " up to " + far + " dx out";
+  }
+  if (off_field > 0)
+    where += (where.empty() ? "" : ", ") + std::to_string(off_field) + " beyond its lattice";
+  throw SnapshotError(field_file, std::to_string(outside + off_field) + " of the " +
+                                      std::to_string(ghosts) + " hull ghost particles of " +
+                                      input.string() +
+                                      " lie more than dx outside the hull by this field (" + where +
+                                      "): the two files are not of one fill (kcs-prep writes "
+                                      "both; run it again)");
+}
+
 double process_cpu_s() {
   timespec ts{};
   clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
@@ -435,6 +479,7 @@ template <int D> RunResult run_dim(const Case &c, const RunOptions &opt) {
                                    ", but the case's hull "
                                    "is body " +
                                    std::to_string(2 + c.obstacles.size()));
+      check_hull_field(solver.particles(), field, c.dx, f, opt.input);
       solver.guard_solid(std::move(field));
     }
 

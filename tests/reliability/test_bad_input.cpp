@@ -524,4 +524,42 @@ TEST_F(BadInput, DamagedLatestSnapshotOrInitialParticles) {
       << r.err;
 }
 
+// kcs-prep writes particles.h5 and hull_distance.h5 together. A field from another fill (here
+// the hull trimmed 3 deg instead of 1 deg, as a file copied by hand or a folder given by --resume
+// would bring it) is refused by sph-run before it writes anything, naming the field's file.
+TEST(HullField, DistanceOfAnotherFillIsRefused) {
+  rel::TempDir tmp("_hull_field");
+  const fs::path scene = rel::source_dir / "cases" / "kcs" / "fr035_coarse_side_w224_h15.toml";
+  const fs::path mesh =
+      rel::source_dir / ".." / "shared" / "data" / "hulls" / "kcs_model_1to37.89.stl";
+  if (!fs::exists(mesh))
+    GTEST_SKIP() << "the KCS hull mesh is not at " << mesh << " (README, \"The two commands\")";
+  const std::string text =
+      replace(rel::slurp(scene), "\"../../../shared/data/hulls/kcs_model_1to37.89.stl\"",
+              "\"" + mesh.string() + "\"");
+  const fs::path one = tmp / "trim1.toml", three = tmp / "trim3.toml";
+  rel::spit(one, text);
+  rel::spit(three, replace(text, "trim_deg = 1.0 ", "trim_deg = 3.0 "));
+  ASSERT_NE(rel::slurp(three), text);
+  const fs::path a = tmp / "a", b = tmp / "b";
+  for (const auto &[c, o] : {std::pair{one, a}, std::pair{three, b}})
+    ASSERT_EQ(rel::run_tool("kcs-prep", {c.string(), "--out", o.string()}, tmp.path(), "prep").code,
+              0);
+  fs::copy_file(b / "hull_distance.h5", a / "hull_distance.h5",
+                fs::copy_options::overwrite_existing);
+  const auto before = contents(a);
+  const auto r =
+      rel::run_tool("sph-run", {one.string(), "--out", a.string(), "--t-end", "0.002", "--quiet"},
+                    tmp.path(), "run");
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("snapshot '" + (a / "hull_distance.h5").string() + "': "), std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("hull ghost particles of " + (a / "particles.h5").string() +
+                       " lie more than dx outside the hull by this field"),
+            std::string::npos)
+      << r.err;
+  EXPECT_NE(r.err.find("the two files are not of one fill"), std::string::npos) << r.err;
+  EXPECT_TRUE(contents(a) == before) << "sph-run wrote into the folder it refused";
+}
+
 } // namespace
