@@ -2,8 +2,8 @@
 // snapshot format sph-run reads), DIR/particles.xdmf (ParaView), DIR/prep_report.txt and, for a
 // case with a [geometry.hull], DIR/hull.vtk (the placed, extruded hull surface) and
 // DIR/hull_distance.h5 (its signed distance field, for sph-run's wall guard). They are written
-// into a staging folder DIR/.kcs-prep-staging-PID and moved into place once all are whole, so a
-// failed or killed kcs-prep leaves an earlier fill as it was.
+// into a staging folder DIR/.kcs-prep-staging-PID-TOKEN and moved into place once all are whole, so
+// a failed or killed kcs-prep leaves an earlier fill as it was.
 #include <sys/resource.h>
 
 #include <chrono>

@@ -5,6 +5,8 @@
 // to round-off. Every VTK file is read back with VTK's readers (post::read_vtk).
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
+#include <sys/file.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -214,7 +216,8 @@ TEST_F(PostTest, GaugesRecoverTheElevation3D) {
 }
 
 // A run killed by Ctrl-C leaves its staging folder behind; the next run removes it, but not
-// the staging folder of a run still going (its process alive).
+// the staging folder of a run still going (its lock held), even where its pid is of no process
+// here (a run in another container on the same folder).
 TEST_F(PostTest, StagingOfAKilledRunIsRemoved) {
   write<3>(0, 0.0, wavy<3>(1.0));
   const pid_t child = ::fork();
@@ -223,13 +226,19 @@ TEST_F(PostTest, StagingOfAKilledRunIsRemoved) {
     ::_exit(0);
   int status = 0;
   ASSERT_EQ(::waitpid(child, &status, 0), child); // now a process that no longer exists
-  const fs::path dead = dir_ / "post" / (".staging-" + std::to_string(child));
-  const fs::path alive = dir_ / "post" / (".staging-" + std::to_string(::getppid()));
+  const std::string pid = std::to_string(child);
+  const fs::path dead = dir_ / "post" / (".staging-" + pid + "-0000dead");
+  const fs::path alive = dir_ / "post" / (".staging-" + pid + "-0000a11e");
   for (const fs::path &d : {dead, alive}) {
     fs::create_directories(d / ".work");
     std::ofstream(d / "gauges.csv") << "half a file\n";
+    std::ofstream(d / ".lock");
   }
+  const int lock = ::open((alive / ".lock").c_str(), O_RDWR); // the run still going
+  ASSERT_GE(lock, 0);
+  ASSERT_EQ(::flock(lock, LOCK_EX), 0);
   post::make_products(make_case(3, ""), dir_ / "run", dir_ / "post", post::parse_products("none"));
+  ::close(lock);
   EXPECT_FALSE(fs::exists(dead));
   EXPECT_TRUE(fs::exists(alive / "gauges.csv"));
   EXPECT_TRUE(fs::exists(dir_ / "post" / "series_summary.csv"));

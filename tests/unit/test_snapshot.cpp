@@ -6,6 +6,10 @@
 #include <gtest/gtest.h>
 #include <hdf5.h>
 
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/file.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -386,8 +390,10 @@ TEST(SolidDistanceFile, RoundTripAndErrors) {
 }
 
 // The staging folder of kcs-prep and sph-post (sph/staging.hpp): nothing reaches the parent
-// folder before commit(); what is left uncommitted goes with the object; the folders of dead
-// processes go when the next one is made, those of live processes stay.
+// folder before commit(); what is left uncommitted goes with the object; a folder whose owner
+// has gone goes when the next one is made, one whose owner lives stays, whatever its pid says
+// here (a tool in another PID namespace, a container sharing the run folder); folders of other
+// names stay.
 TEST(StagingDir, CommitsOrLeavesTheParentAsItWas) {
   const fs::path dir = fs::temp_directory_path() / ("sph_staging_" + std::to_string(::getpid()));
   fs::remove_all(dir);
@@ -397,29 +403,125 @@ TEST(StagingDir, CommitsOrLeavesTheParentAsItWas) {
     std::ofstream(f) << text;
   };
   write(dir / "a.txt", "earlier");
-  const fs::path dead = dir / ".t-2147483647"; // beyond any pid_max
-  const fs::path live = dir / ".t-1";          // init, always there
-  fs::create_directories(dead);
-  fs::create_directories(live);
+  // The pid beyond any pid_max: no process of that pid here.
+  const fs::path dead = dir / ".t-2147483647-0000dead";          // nobody holds its lock
+  const fs::path dead_unlocked = dir / ".t-2147483647-00000001"; // killed before its .lock
+  const fs::path elsewhere = dir / ".t-2147483647-0000a11e";     // its owner lives elsewhere
+  const fs::path other = dir / ".t-notes";                       // not a staging folder
+  for (const fs::path &d : {dead, dead_unlocked, elsewhere, other})
+    fs::create_directories(d);
+  write(dead / ".lock", "");
+  write(elsewhere / ".lock", "");
+  // The owner elsewhere: a child process holding the lock, as a tool does while it runs.
+  int ready[2];
+  ASSERT_EQ(::pipe(ready), 0);
+  const std::string elsewhere_lock = (elsewhere / ".lock").string();
+  const pid_t owner = ::fork();
+  ASSERT_GE(owner, 0);
+  if (owner == 0) {
+    const int fd = ::open(elsewhere_lock.c_str(), O_RDWR);
+    const char ok = (fd >= 0 && ::flock(fd, LOCK_EX) == 0) ? '1' : '0';
+    (void)!::write(ready[1], &ok, 1);
+    ::pause();
+    ::_exit(0);
+  }
+  char ok = 0;
+  ASSERT_EQ(::read(ready[0], &ok, 1), 1);
+  ::close(ready[0]);
+  ::close(ready[1]);
+  ASSERT_EQ(ok, '1') << "the child could not lock " << elsewhere;
+  const std::string mine = ".t-" + std::to_string(::getpid()) + "-";
+  auto staged_here = [&] {
+    int n = 0;
+    for (const auto &e : fs::directory_iterator(dir))
+      n += e.path().filename().string().starts_with(mine);
+    return n;
+  };
   {
     const sph::StagingDir s(dir, ".t-");
-    EXPECT_EQ(s.path(), dir / (".t-" + std::to_string(::getpid())));
+    EXPECT_TRUE(s.path().filename().string().starts_with(mine)) << s.path();
+    EXPECT_TRUE(fs::exists(s / ".lock"));
     EXPECT_FALSE(fs::exists(dead)) << "a dead process's staging folder is left";
-    EXPECT_TRUE(fs::exists(live)) << "a live process's staging folder was removed";
+    EXPECT_FALSE(fs::exists(dead_unlocked)) << "a dead process's staging folder is left";
+    EXPECT_TRUE(fs::exists(elsewhere / ".lock")) << "a live process's staging folder was removed";
+    EXPECT_TRUE(fs::exists(other)) << "a folder not of StagingDir's names was removed";
+    {
+      // A second tool at the same time: its own folder, and the first one's stays.
+      const sph::StagingDir t(dir, ".t-");
+      EXPECT_NE(t.path(), s.path());
+      EXPECT_TRUE(fs::exists(s.path()));
+    }
     write(s / "a.txt", "new");
     write(s / "sub/b.txt", "new b");
   } // a failure before commit: nothing moved
   EXPECT_EQ(slurp(dir / "a.txt"), "earlier");
   EXPECT_FALSE(fs::exists(dir / "sub"));
-  EXPECT_FALSE(fs::exists(dir / (".t-" + std::to_string(::getpid()))));
+  EXPECT_EQ(staged_here(), 0);
+  // The owner elsewhere killed: its folder goes with the next one made.
+  ::kill(owner, SIGKILL);
+  int status = 0;
+  ASSERT_EQ(::waitpid(owner, &status, 0), owner);
   {
     const sph::StagingDir s(dir, ".t-");
+    EXPECT_FALSE(fs::exists(elsewhere)) << "a killed process's staging folder is left";
     write(s / "a.txt", "new");
     write(s / "sub/b.txt", "new b");
     s.commit({"a.txt", "sub/b.txt"});
   }
   EXPECT_EQ(slurp(dir / "a.txt"), "new");
   EXPECT_EQ(slurp(dir / "sub/b.txt"), "new b");
-  EXPECT_FALSE(fs::exists(dir / (".t-" + std::to_string(::getpid()))));
+  EXPECT_EQ(staged_here(), 0);
+  EXPECT_TRUE(fs::exists(other));
+  fs::remove_all(dir);
+}
+
+// Tools making and cleaning staging folders in one parent at once: none loses its folder to
+// another's clean-up, and the folders of those killed part-way go with the next one made.
+TEST(StagingDir, ToolsAtOnceKeepTheirFoldersAndTheKilledOnesGo) {
+  const fs::path dir =
+      fs::temp_directory_path() / ("sph_staging_race_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  constexpr int tools = 4, rounds = 300;
+  std::vector<pid_t> kids;
+  for (int k = 0; k < tools + 2; ++k) {
+    const pid_t kid = ::fork();
+    ASSERT_GE(kid, 0);
+    if (kid == 0) {
+      // The last two stop (SIGSTOP) holding a folder each, and are killed below.
+      int lost = 0;
+      for (int r = 0; r < (k < tools ? rounds : 1); ++r) {
+        const sph::StagingDir s(dir, ".t-");
+        std::ofstream(s / "f") << r;
+        if (k >= tools)
+          ::raise(SIGSTOP);
+        lost += !fs::exists(s / ".lock") || !fs::exists(s / "f");
+      }
+      ::_exit(lost == 0 ? 0 : 1);
+    }
+    kids.push_back(kid);
+  }
+  for (int k = 0; k < tools + 2; ++k) {
+    int status = 0;
+    if (k >= tools) {
+      ASSERT_EQ(::waitpid(kids[k], &status, WUNTRACED), kids[k]);
+      ASSERT_TRUE(WIFSTOPPED(status));
+      ::kill(kids[k], SIGKILL);
+      ASSERT_EQ(::waitpid(kids[k], &status, 0), kids[k]);
+      continue;
+    }
+    ASSERT_EQ(::waitpid(kids[k], &status, 0), kids[k]);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+        << "tool " << k << " lost its staging folder to another's clean-up";
+  }
+  auto staging_folders = [&] {
+    int n = 0;
+    for (const auto &e : fs::directory_iterator(dir))
+      n += e.path().filename().string().starts_with(".t-");
+    return n;
+  };
+  EXPECT_GE(staging_folders(), 1) << "the killed tools' folders are already gone";
+  { const sph::StagingDir s(dir, ".t-"); }
+  EXPECT_EQ(staging_folders(), 0) << "a killed tool's staging folder is left";
   fs::remove_all(dir);
 }

@@ -9,12 +9,14 @@
 
 namespace sph {
 
-/// Removes the folders PARENT/PREFIX<pid> whose process no longer exists (a tool killed before it
-/// could remove its own).
+/// Removes the folders PARENT/PREFIX<pid>-<token> whose owner no longer holds the lock on their
+/// .lock file (a tool killed before it could remove its own). The lock, not the pid, tells: a
+/// pid says nothing across PID namespaces (containers sharing a run folder) or after reuse.
 void remove_dead_staging(const std::filesystem::path &parent, const std::string &prefix);
 
-/// PARENT/PREFIX<this pid>, created empty (after the dead ones of that prefix are removed) and
-/// removed with what is left in it when the object goes.
+/// PARENT/PREFIX<this pid>-<random token>, a new folder (made after the dead ones of that prefix
+/// are removed) holding only .lock, which the object keeps locked (flock); the folder goes, with
+/// what is left in it, when the object goes.
 class StagingDir {
 public:
   StagingDir(const std::filesystem::path &parent, const std::string &prefix);
@@ -31,6 +33,7 @@ public:
 
 private:
   std::filesystem::path parent_, dir_;
+  int lock_fd_ = -1;
 };
 
 } // namespace sph
