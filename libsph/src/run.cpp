@@ -413,6 +413,8 @@ void refuse_over_earlier_series(const RunOptions &opt,
 /// off a wall that is not there.
 void check_hull_field(const ParticleStore<3> &ps, const SolidDistance &field, double dx,
                       const fs::path &field_file, const fs::path &input) {
+  static const std::string not_one_fill =
+      ": the two files are not of one fill (kcs-prep writes both; run it again)";
   std::size_t ghosts = 0, outside = 0, off_field = 0;
   double worst = 0;
   for (std::size_t i = 0; i < ps.size(); ++i) {
@@ -430,8 +432,7 @@ void check_hull_field(const ParticleStore<3> &ps, const SolidDistance &field, do
   if (ghosts == 0)
     throw SnapshotError(field_file, "a distance field for body " + std::to_string(field.body) +
                                         ", but " + input.string() +
-                                        " holds no ghost particle of that body: the two files "
-                                        "are not of one fill (kcs-prep writes both; run it again)");
+                                        " holds no ghost particle of that body" + not_one_fill);
   if (outside + off_field == 0)
     return;
   std::string where;
@@ -446,8 +447,7 @@ void check_hull_field(const ParticleStore<3> &ps, const SolidDistance &field, do
                                       std::to_string(ghosts) + " hull ghost particles of " +
                                       input.string() +
                                       " lie more than dx outside the hull by this field (" + where +
-                                      "): the two files are not of one fill (kcs-prep writes "
-                                      "both; run it again)");
+                                      ")" + not_one_fill);
 }
 
 double process_cpu_s() {
