@@ -2,7 +2,7 @@
 # Table 2's gauges (or any [[post.gauge]]) of several runs side by side: each gauge's mean z_p
 # over the mean window, in mm, from each run's post/gauges_mean.csv (sph-post writes it), and the
 # change from the first run to each other. For a Froude sweep, which gauges grow with Fr
-# (README, "Which of Table 2's gauges grow with Fr").
+# (README, "Table 2's gauges over the coarse sweep").
 #   cases/kcs/gauge_table.sh LABEL=OUT [LABEL=OUT ...]
 # LABEL: a column title (Fr 0.35); OUT: a run's output folder (the one that holds post/).
 # Prints a Markdown table. The runs must share their gauges (name and position, in order).
@@ -15,7 +15,7 @@ files=() labels=()
 for a in "$@"; do
   [[ "$a" == *=* ]] || { echo "$0: '$a': give LABEL=OUT" >&2; exit 2; }
   f=${a#*=}/post/gauges_mean.csv
-  [ -f "$f" ] || { echo "$0: $f: no such file (run sph-post on ${a#*=} first)" >&2; exit 1; }
+  [ -s "$f" ] || { echo "$0: $f: no such file or empty (run sph-post on ${a#*=} first)" >&2; exit 1; }
   files+=("$f") labels+=("${a%%=*}")
 done
 # One awk over all the files: rows keyed by gauge; a run whose gauges differ from the first's

@@ -413,7 +413,7 @@ void refuse_over_earlier_series(const RunOptions &opt,
 /// off a wall that is not there.
 void check_hull_field(const ParticleStore<3> &ps, const SolidDistance &field, double dx,
                       const fs::path &field_file, const fs::path &input) {
-  static const std::string not_one_fill =
+  constexpr const char *not_one_fill =
       ": the two files are not of one fill (kcs-prep writes both; run it again)";
   std::size_t ghosts = 0, outside = 0, off_field = 0;
   double worst = 0;
